@@ -1,0 +1,148 @@
+//! Decimal number parsing for BVH text, correctly rounded.
+//!
+//! The fast path is Clinger's: a decimal with at most 19 digits whose integer mantissa is
+//! at most 2^53 and whose power of ten is at most 22 in magnitude is one exact integer
+//! times or divided by one exact power of ten, a single correctly rounded IEEE operation.
+//! Everything else goes to the standard library's (also correctly rounded) parser.
+
+const POW10: [f64; 23] = [
+    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16,
+    1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
+];
+
+/// The value of a decimal token such as `-12.5`, `.0083333` or `1.5e-3`; `None` when the
+/// token is not a number. Non-finite results (`nan`, `inf`, `1e999`) are returned as they
+/// parse: the caller decides what to do with them.
+#[inline]
+#[must_use]
+pub fn parse_f64(token: &[u8]) -> Option<f64> {
+    fast(token).or_else(|| std::str::from_utf8(token).ok()?.parse().ok())
+}
+
+#[inline]
+fn fast(token: &[u8]) -> Option<f64> {
+    let (negative, mut i) = match token.first() {
+        Some(b'-') => (true, 1),
+        Some(b'+') => (false, 1),
+        _ => (false, 0),
+    };
+    let mut mantissa: u64 = 0;
+    let mut digits = 0;
+    let mut exponent: i32 = 0;
+    while let Some(d) = token
+        .get(i)
+        .map(|b| b.wrapping_sub(b'0'))
+        .filter(|d| *d < 10)
+    {
+        mantissa = mantissa.wrapping_mul(10).wrapping_add(u64::from(d));
+        digits += 1;
+        i += 1;
+    }
+    if token.get(i) == Some(&b'.') {
+        i += 1;
+        while let Some(d) = token
+            .get(i)
+            .map(|b| b.wrapping_sub(b'0'))
+            .filter(|d| *d < 10)
+        {
+            mantissa = mantissa.wrapping_mul(10).wrapping_add(u64::from(d));
+            digits += 1;
+            exponent -= 1;
+            i += 1;
+        }
+    }
+    if digits == 0 || digits > 19 {
+        return None;
+    }
+    if matches!(token.get(i), Some(b'e' | b'E')) {
+        i += 1;
+        let negative_exp = match token.get(i) {
+            Some(b'-') => {
+                i += 1;
+                true
+            }
+            Some(b'+') => {
+                i += 1;
+                false
+            }
+            _ => false,
+        };
+        let start = i;
+        let mut e: i32 = 0;
+        while let Some(d) = token
+            .get(i)
+            .map(|b| b.wrapping_sub(b'0'))
+            .filter(|d| *d < 10)
+        {
+            e = e * 10 + i32::from(d);
+            i += 1;
+            if i - start > 4 {
+                return None;
+            }
+        }
+        if i == start {
+            return None;
+        }
+        exponent += if negative_exp { -e } else { e };
+    }
+    if i != token.len() || mantissa > 1 << 53 {
+        return None;
+    }
+    let m = mantissa as f64;
+    let v = match exponent {
+        0 => m,
+        1..=22 => m * POW10[exponent as usize],
+        -22..=-1 => m / POW10[(-exponent) as usize],
+        _ => return None,
+    };
+    Some(if negative { -v } else { v })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn agrees_with_std() {
+        let cases = [
+            "0",
+            "-0",
+            "1",
+            "-12.345678",
+            ".0083333",
+            "0.016666666666666666",
+            "1e-3",
+            "1.5E+2",
+            "+7",
+            "123456789012345678",
+            "1234567890123456789012",
+            "9007199254740993",
+            "0.1",
+            "2.2250738585072014e-308",
+            "4.9e-324",
+            "1.7976931348623157e308",
+            "1.",
+            "-.5",
+            "3.14159265358979323846264338327950288",
+        ];
+        for c in cases {
+            let expected: f64 = c.parse().unwrap();
+            assert_eq!(
+                parse_f64(c.as_bytes()).unwrap().to_bits(),
+                expected.to_bits(),
+                "{c}"
+            );
+        }
+    }
+
+    #[test]
+    fn rejects_what_is_not_a_number() {
+        for c in [
+            "", "-", ".", "e5", "1e", "1.2.3", "--1", "1x", "0x10", "1e+",
+        ] {
+            assert_eq!(parse_f64(c.as_bytes()), None, "{c}");
+        }
+        assert!(parse_f64(b"nan").unwrap().is_nan());
+        assert!(parse_f64(b"1e999").unwrap().is_infinite());
+    }
+}

@@ -1,0 +1,3 @@
+//! Reading raw motion files.
+
+pub mod bvh;

@@ -1,0 +1,16 @@
+//! UvU: the Unified BVH Universe. Reads raw motion, cleans it, and computes the
+//! NECromancer paper's features and metrics.
+//!
+//! Layout follows the stages: [`ingest`] reads files into a [`Motion`] (a [`Skeleton`]
+//! and its channel values); [`rotation`] and [`kinematics`] hold the geometry;
+//! [`features`] turns a motion into the paper's Theta and back.
+
+pub mod features;
+pub mod ingest;
+pub mod kinematics;
+pub mod motion;
+pub mod rotation;
+pub mod skeleton;
+
+pub use motion::Motion;
+pub use skeleton::{Channel, EndSite, Skeleton};

@@ -288,21 +288,20 @@ def failures(records):
 
 
 def rust_binary(args):
-    """Path of bench_parse, building it with cargo first; (None, reason) if
-    it cannot be had."""
+    """Path of bench_parse; built with cargo first when it is missing (or
+    always with --build). Returns (path, None) or (None, reason)."""
     if args.uvu_bin:
         path = Path(args.uvu_bin)
         return (path, None) if path.exists() else (None, f"{path} not found")
-    if UVU_EXAMPLE_SRC.exists() and not args.no_build:
+    if args.build or not DEFAULT_UVU_BIN.exists():
+        if not UVU_EXAMPLE_SRC.exists():
+            return None, f"{UVU_EXAMPLE_SRC.relative_to(REPO)} not written yet (or pass --uvu-bin PATH)"
         log("building: cargo build --release --example bench_parse")
         proc = subprocess.run(["cargo", "build", "--release", "--example", "bench_parse"],
                               cwd=REPO, capture_output=True, text=True)
         if proc.returncode != 0:
             return None, "cargo build failed: " + proc.stderr.strip()[-300:]
-    if DEFAULT_UVU_BIN.exists():
-        return DEFAULT_UVU_BIN, None
-    return None, (f"{DEFAULT_UVU_BIN.relative_to(REPO)} missing "
-                  f"(needs examples/bench_parse.rs; or pass --uvu-bin PATH)")
+    return DEFAULT_UVU_BIN, None
 
 
 def run_rust(binary, list_path, repeat):
@@ -437,7 +436,7 @@ def parse_args(argv):
     p.add_argument("--bvhio-fk-frames", type=int, default=100, help="bvhio FK: frames per file")
     p.add_argument("--no-fk", action="store_true", help="skip the Python FK measurements")
     p.add_argument("--uvu-bin", help="bench_parse binary to use (no cargo build)")
-    p.add_argument("--no-build", action="store_true", help="do not run cargo build")
+    p.add_argument("--build", action="store_true", help="run cargo build even if the binary exists")
     p.add_argument("--worker", nargs=2, metavar=("PEER", "FILE"), help=argparse.SUPPRESS)
     return p.parse_args(argv)
 

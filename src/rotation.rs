@@ -152,8 +152,9 @@ pub fn rot6d_to_quat(r6: [f64; 6]) -> DQuat {
 /// distance `arccos((tr(R^T R') - 1) / 2)`, computed stably from quaternions.
 #[must_use]
 pub fn geodesic_deg(a: DQuat, b: DQuat) -> f64 {
-    let d = a.dot(b).abs().min(1.0);
-    (2.0 * d.acos()).to_degrees()
+    // 2 atan2(|v|, |w|) of the relative rotation: accurate near 0, unlike acos.
+    let r = a.conjugate() * b;
+    (2.0 * r.xyz().length().atan2(r.w.abs())).to_degrees()
 }
 
 #[cfg(test)]

@@ -21,42 +21,56 @@ pub fn parse_f64(token: &[u8]) -> Option<f64> {
 
 #[inline]
 fn fast(token: &[u8]) -> Option<f64> {
-    let (negative, mut i) = match token.first() {
-        Some(b'-') => (true, 1),
-        Some(b'+') => (false, 1),
-        _ => (false, 0),
+    fast_prefix(token, 0)
+        .filter(|(_, end)| *end == token.len())
+        .map(|(v, _)| v)
+}
+
+/// Clinger's fast path on the number that starts at `src[i]`: its value and the position
+/// just past it, or `None` when the fast path does not apply (the caller then finds the
+/// token's end and calls [`parse_f64`]). It stops at the first byte that cannot continue
+/// the number; the caller checks that a delimiter follows.
+#[inline]
+pub fn fast_prefix(src: &[u8], mut i: usize) -> Option<(f64, usize)> {
+    let negative = match src.get(i) {
+        Some(b'-') => {
+            i += 1;
+            true
+        }
+        Some(b'+') => {
+            i += 1;
+            false
+        }
+        _ => false,
     };
     let mut mantissa: u64 = 0;
-    let mut digits = 0;
-    let mut exponent: i32 = 0;
-    while let Some(d) = token
-        .get(i)
-        .map(|b| b.wrapping_sub(b'0'))
-        .filter(|d| *d < 10)
-    {
-        mantissa = mantissa.wrapping_mul(10).wrapping_add(u64::from(d));
-        digits += 1;
+    let start = i;
+    while i < src.len() && src[i].is_ascii_digit() {
+        mantissa = mantissa
+            .wrapping_mul(10)
+            .wrapping_add(u64::from(src[i] - b'0'));
         i += 1;
     }
-    if token.get(i) == Some(&b'.') {
+    let mut digits = i - start;
+    let mut exponent: i32 = 0;
+    if i < src.len() && src[i] == b'.' {
         i += 1;
-        while let Some(d) = token
-            .get(i)
-            .map(|b| b.wrapping_sub(b'0'))
-            .filter(|d| *d < 10)
-        {
-            mantissa = mantissa.wrapping_mul(10).wrapping_add(u64::from(d));
-            digits += 1;
-            exponent -= 1;
+        let fraction = i;
+        while i < src.len() && src[i].is_ascii_digit() {
+            mantissa = mantissa
+                .wrapping_mul(10)
+                .wrapping_add(u64::from(src[i] - b'0'));
             i += 1;
         }
+        digits += i - fraction;
+        exponent = -((i - fraction) as i32);
     }
     if digits == 0 || digits > 19 {
         return None;
     }
-    if matches!(token.get(i), Some(b'e' | b'E')) {
+    if matches!(src.get(i), Some(b'e' | b'E')) {
         i += 1;
-        let negative_exp = match token.get(i) {
+        let negative_exp = match src.get(i) {
             Some(b'-') => {
                 i += 1;
                 true
@@ -69,11 +83,7 @@ fn fast(token: &[u8]) -> Option<f64> {
         };
         let start = i;
         let mut e: i32 = 0;
-        while let Some(d) = token
-            .get(i)
-            .map(|b| b.wrapping_sub(b'0'))
-            .filter(|d| *d < 10)
-        {
+        while let Some(d) = src.get(i).map(|b| b.wrapping_sub(b'0')).filter(|d| *d < 10) {
             e = e * 10 + i32::from(d);
             i += 1;
             if i - start > 4 {
@@ -85,7 +95,7 @@ fn fast(token: &[u8]) -> Option<f64> {
         }
         exponent += if negative_exp { -e } else { e };
     }
-    if i != token.len() || mantissa > 1 << 53 {
+    if mantissa > 1 << 53 {
         return None;
     }
     let m = mantissa as f64;
@@ -95,7 +105,7 @@ fn fast(token: &[u8]) -> Option<f64> {
         -22..=-1 => m / POW10[(-exponent) as usize],
         _ => return None,
     };
-    Some(if negative { -v } else { v })
+    Some((if negative { -v } else { v }, i))
 }
 
 #[cfg(test)]

@@ -5,7 +5,7 @@
 
 use glam::DVec3;
 
-use super::number::parse_f64;
+use super::number::{fast_prefix, parse_f64};
 use super::{BvhFile, ParseError};
 use crate::motion::Motion;
 use crate::skeleton::{Channel, EndSite, Skeleton};
@@ -23,7 +23,7 @@ pub fn read(src: &[u8]) -> Result<BvhFile, ParseError> {
     let rows = rows(src, lex.pos, lex.line, channels, reserve)?;
     match frames_declared {
         Some(declared) if declared != rows.frames => warnings.push(format!(
-            "{} well-formed data rows but Frames: says {declared}; all {} rows kept",
+            "Frames: says {declared} but {} well-formed data rows follow; all {} kept",
             rows.frames, rows.frames
         )),
         _ => {}
@@ -446,10 +446,19 @@ fn rows(
                 pos += 1;
             }
             let start = pos;
-            while src
-                .get(pos)
-                .is_some_and(|b| !matches!(b, b' ' | b'\t' | b'\n' | b'\r' | 0x0b | 0x0c))
+            if bad.is_none()
+                && let Some((v, end)) = fast_prefix(src, pos)
+                && src.get(end).is_none_or(|b| is_delimiter(*b))
             {
+                // The common case: a plain decimal, parsed in one pass.
+                pos = end;
+                count += 1;
+                if count <= channels {
+                    out.values.push(v);
+                    continue;
+                }
+            }
+            while src.get(pos).is_some_and(|b| !is_delimiter(*b)) {
                 pos += 1;
             }
             if pos == start {
@@ -460,6 +469,14 @@ fn rows(
             }
             let token = &src[start..pos];
             let column = start - line_start + 1;
+            if count > channels {
+                bad = Some(BadLine {
+                    line,
+                    column,
+                    reason: format!("more than the {channels} values of a frame"),
+                });
+                continue;
+            }
             match parse_f64(token) {
                 Some(v) if v.is_finite() => {
                     count += 1;
@@ -517,6 +534,11 @@ fn rows(
         }
     }
     Ok(out)
+}
+
+/// Whether `b` ends a number in a data row.
+fn is_delimiter(b: u8) -> bool {
+    matches!(b, b' ' | b'\t' | b'\n' | b'\r' | 0x0b | 0x0c)
 }
 
 /// The position after the line end at `pos` (`\n`, `\r\n` or `\r`), or `pos` at the end.

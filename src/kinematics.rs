@@ -38,7 +38,10 @@ pub fn forward_kinematics_into(
 ) {
     let j = parents.len();
     let n = local_rotations.len();
-    assert!(j > 0 && n.is_multiple_of(j), "frames must hold {j} joints each");
+    assert!(
+        j > 0 && n.is_multiple_of(j),
+        "frames must hold {j} joints each"
+    );
     assert!(local_translations.len() == n && rotations.len() == n && positions.len() == n);
     for (((lr, lt), gr), gp) in local_rotations
         .chunks_exact(j)

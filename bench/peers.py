@@ -355,11 +355,14 @@ def add_ratios(rows):
 
 
 def fmt(value, digits=2):
-    """Table cell for a number that may be missing."""
+    """Table cell for a number that may be missing (small ones keep 3
+    significant digits)."""
     if value is None:
         return "-"
     if value >= 1000:
         return f"{value:,.0f}"
+    if value < 1:
+        return f"{value:.3g}"
     return f"{value:.{digits}f}"
 
 

@@ -96,7 +96,7 @@ def parse_bvhio(path):
     return len(container.Root.Keyframes), container
 
 
-def fk_pymotion(motion, _cap):
+def fk_pymotion(motion):
     """upc-pymotion FK as in its README: get_data() (Euler -> unit quaternions,
     unrolled) then pymotion.ops.skeleton.fk on all frames at once."""
     from pymotion.ops import skeleton
@@ -105,40 +105,48 @@ def fk_pymotion(motion, _cap):
     return int(world.shape[0] * world.shape[1])
 
 
-def fk_pybvh(motion, _cap):
-    """pybvh FK: joint_positions() on a fresh copy, all frames (its FK also
-    computes end sites; only joints are counted)."""
-    fresh = motion.copy()
-    world = fresh.joint_positions()
+def prepare_pybvh(motion, _cap):
+    """A copy of the parsed pybvh motion, so its FK cache starts empty."""
+    return motion.copy()
+
+
+def fk_pybvh(motion):
+    """pybvh FK: joint_positions(), all frames (its FK also computes end
+    sites; only joints are counted)."""
+    world = motion.joint_positions()
     return int(world.shape[0] * world.shape[1])
 
 
-def _truncated_bvhio_copy(joint, count):
-    """A copy of a bvhio BvhJoint tree keeping only the first `count`
-    keyframes (the Pose objects are shared, not copied)."""
+def prepare_bvhio(container, cap):
+    """A copy of a bvhio BvhContainer's joint tree keeping only the first
+    `cap` keyframes (the Pose objects are shared, not copied)."""
     import bvhio
-    copy = bvhio.BvhJoint(joint.Name, joint.Offset)
-    copy.EndSite = joint.EndSite
-    copy.Channels = joint.Channels
-    copy.Keyframes = joint.Keyframes[:count]
-    copy.Children = [_truncated_bvhio_copy(c, count) for c in joint.Children]
-    return copy
+
+    def truncated(joint):
+        copy = bvhio.BvhJoint(joint.Name, joint.Offset)
+        copy.EndSite = joint.EndSite
+        copy.Channels = joint.Channels
+        copy.Keyframes = joint.Keyframes[:cap]
+        copy.Children = [truncated(child) for child in joint.Children]
+        return copy
+    return truncated(container.Root)
 
 
-def fk_bvhio(container, cap):
-    """bvhio FK on the first `cap` frames: convertBvhToHierarchy (its
-    rest-pose correction of the keyframes) then, per frame, loadPose and
-    PositionWorld of every joint. Making the truncated copy is not timed."""
+def fk_bvhio(root_bvh):
+    """bvhio FK: convertBvhToHierarchy (its rest-pose correction of the
+    keyframes) then, per frame, loadPose and PositionWorld of every joint."""
     import bvhio
-    root_bvh = _truncated_bvhio_copy(container.Root, cap)
-    frames = len(root_bvh.Keyframes)
-    start = time.perf_counter()
     root = bvhio.convertBvhToHierarchy(root_bvh).loadRestPose(recursive=True)
     joint_frames = 0
-    for frame in range(frames):
+    for frame in range(len(root_bvh.Keyframes)):
         positions = [j.PositionWorld for j, _, _ in root.loadPose(frame).layout()]
         joint_frames += len(positions)
-    return joint_frames, time.perf_counter() - start
+    return joint_frames
+
+
+def no_prepare(parsed, _cap):
+    """FK input is the parsed object itself."""
+    return parsed
 
 
 # Modules imported before any timing, so import time is never measured.
@@ -149,17 +157,18 @@ PEER_MODULES = {
     "bvhio": ["bvhio"],
 }
 
+# peer -> (parse, untimed FK preparation, FK); FK is None where a peer has none.
 WORKERS = {
-    "bvh": (parse_bvh20tab, None),
-    "pymotion": (parse_pymotion, fk_pymotion),
-    "pybvh": (parse_pybvh, fk_pybvh),
-    "bvhio": (parse_bvhio, fk_bvhio),
+    "bvh": (parse_bvh20tab, None, None),
+    "pymotion": (parse_pymotion, no_prepare, fk_pymotion),
+    "pybvh": (parse_pybvh, prepare_pybvh, fk_pybvh),
+    "bvhio": (parse_bvhio, prepare_bvhio, fk_bvhio),
 }
 
 
 def time_parse(peer, path, repeat):
     """Mean seconds of `repeat` parses of `path`; returns (frames, obj, s)."""
-    parse, _ = WORKERS[peer]
+    parse = WORKERS[peer][0]
     total = 0.0
     for _ in range(repeat):
         start = time.perf_counter()
@@ -169,20 +178,16 @@ def time_parse(peer, path, repeat):
 
 
 def time_fk(peer, parsed, repeat, cap):
-    """Mean seconds of `repeat` FK runs; returns (joint_frames, seconds).
-    bvhio's fk times itself so that its truncated copy is left out."""
-    _, fk = WORKERS[peer]
+    """Mean seconds of `repeat` FK runs, each on a freshly prepared input
+    (preparation not timed); returns (joint_frames, seconds)."""
+    _, prepare, fk = WORKERS[peer]
     total = 0.0
     joint_frames = 0
     for _ in range(repeat):
+        fk_input = prepare(parsed, cap)
         start = time.perf_counter()
-        result = fk(parsed, cap)
-        elapsed = time.perf_counter() - start
-        if isinstance(result, tuple):
-            joint_frames, elapsed = result
-        else:
-            joint_frames = result
-        total += elapsed
+        joint_frames = fk(fk_input)
+        total += time.perf_counter() - start
     return joint_frames, total / repeat
 
 
@@ -205,12 +210,12 @@ def run_worker(peer, path, repeat, fk_cap, do_fk):
             record.update(ok=True, frames=frames, seconds=seconds)
         except Exception as exc:  # recorded, not hidden
             record.update(error_record(exc))
-        if record["ok"] and do_fk and WORKERS[peer][1] is not None:
+        if record["ok"] and do_fk and WORKERS[peer][2] is not None:
             try:
                 jf, fk_seconds = time_fk(peer, parsed, repeat, fk_cap)
                 record.update(fk_joint_frames=jf, fk_seconds=fk_seconds)
             except Exception as exc:  # recorded, not hidden
-                record["fk_error"] = error_record(exc)["error"]
+                record["fk_error"] = "{error}: {message}".format(**error_record(exc))
     record["warnings"] = len(caught)
     if caught:
         record["first_warning"] = str(caught[0].message)[:200]
@@ -282,9 +287,12 @@ def totals(records, only=None):
 
 
 def failures(records):
-    """{file: 'ErrorClass: message'} for the files a peer failed on."""
-    return {r["file"]: f"{r['error']}: {r.get('message', '')}"
-            for r in records if not r["ok"]}
+    """{file: 'ErrorClass: message'} for the files a peer failed to parse,
+    and 'FK ErrorClass: message' where only its FK failed."""
+    failed = {r["file"]: f"{r['error']}: {r.get('message', '')}"
+              for r in records if not r["ok"]}
+    failed.update({r["file"]: f"FK {r['fk_error']}" for r in records if "fk_error" in r})
+    return failed
 
 
 def rust_binary(args):

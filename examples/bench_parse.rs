@@ -1,7 +1,7 @@
 //! Parse and FK throughput of uvu and of the Rust crate `bvh_anim` on a list of files,
 //! single-threaded, as one JSON object (read by `bench/peers.py`).
 //!
-//! `cargo run --release --example bench_parse -- --list bench/files.txt [--repeat N]`
+//! `cargo run --release --example bench_parse -- --list bench/files.txt [--repeat N] [--uvu-only | --parallel]`
 //!
 //! Parse time runs from reading the file to a finished motion (all values parsed), over
 //! whole-file bytes. FK time is local rotations + translations -> world positions of every
@@ -31,10 +31,16 @@ fn main() {
         .filter(|l| !l.is_empty() && !l.starts_with('#'))
         .map(PathBuf::from)
         .collect();
-    let report = json!({
-        "uvu": uvu_side(&files, repeat),
-        "bvh_anim": bvh_anim_side(&files, repeat),
-    });
+    let report = if args.iter().any(|a| a == "--parallel") {
+        json!({ "uvu_parallel": parallel(&files) })
+    } else if args.iter().any(|a| a == "--uvu-only") {
+        json!({ "uvu": uvu_side(&files, repeat) })
+    } else {
+        json!({
+            "uvu": uvu_side(&files, repeat),
+            "bvh_anim": bvh_anim_side(&files, repeat),
+        })
+    };
     println!("{report}");
 }
 
@@ -85,6 +91,26 @@ fn uvu_side(files: &[PathBuf], repeat: u32) -> serde_json::Value {
         "seconds": parse.as_secs_f64() / f64::from(repeat),
         "fk_joint_frames": fk_joint_frames,
         "fk_seconds": fk.as_secs_f64() / f64::from(repeat),
+    })
+}
+
+/// Wall time to read every file on all cores (rayon), as `uvu build` will.
+fn parallel(files: &[PathBuf]) -> serde_json::Value {
+    use rayon::prelude::*;
+    let start = Instant::now();
+    let (ok, bytes) = files
+        .par_iter()
+        .map(
+            |p| match std::fs::read(p).map(|b| (b.len(), bvh::read(&b).is_ok())) {
+                Ok((len, true)) => (1, len as u64),
+                _ => (0, 0),
+            },
+        )
+        .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
+    json!({
+        "files": files.len(), "files_ok": ok, "bytes": bytes,
+        "threads": rayon::current_num_threads(),
+        "wall_seconds": start.elapsed().as_secs_f64(),
     })
 }
 

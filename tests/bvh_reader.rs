@@ -204,3 +204,15 @@ fn a_huge_declared_frame_count_allocates_nothing_up_front() {
     assert_eq!(f.motion.frames, 2);
     assert!(f.motion.values.capacity() < 1000);
 }
+
+#[test]
+fn a_leaf_joint_with_channels_stays_a_joint_when_written() {
+    let text = TWO_JOINTS.replace("    End Site\n    {\n      OFFSET 0 2 0\n    }\n", "");
+    let f = read(&text);
+    assert!(skeleton(&f).end_sites.is_empty());
+    let written = bvh::to_string(&f.motion);
+    assert!(!written.contains("End Site"), "{written}");
+    let again = read(&written);
+    assert_eq!(again.motion, f.motion);
+    assert_eq!(again.motion.frame(1)[6..], [7.0, 8.0, 9.0]);
+}

@@ -145,3 +145,36 @@ fn every_command_explains_itself() {
         assert!(text.contains("Usage:"), "{args:?}: {text}");
     }
 }
+
+#[test]
+fn the_binary_converts_every_corpus_file_losslessly() {
+    use rayon::prelude::*;
+    let Some(dir) = common::data_dir() else {
+        return;
+    };
+    let out = tempfile::tempdir().unwrap();
+    let files = common::bvh_files(&dir);
+    let failures: Vec<String> = files
+        .par_iter()
+        .enumerate()
+        .filter_map(|(i, path)| {
+            let target = out.path().join(format!("{i}.bvh"));
+            let run = uvu(&["convert", path.to_str()?, "-o", target.to_str()?]);
+            if !run.status.success() {
+                return Some(format!(
+                    "{}: {}",
+                    path.display(),
+                    String::from_utf8_lossy(&run.stderr)
+                ));
+            }
+            let a = uvu::ingest::bvh::read_file(path).unwrap().motion;
+            let b = uvu::ingest::bvh::read_file(&target).unwrap().motion;
+            (a != b).then(|| format!("{}: differs after uvu convert", path.display()))
+        })
+        .collect();
+    assert!(
+        files.len() >= 663 && failures.is_empty(),
+        "{}",
+        failures.join("\n")
+    );
+}

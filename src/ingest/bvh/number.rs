@@ -30,7 +30,7 @@ fn fast(token: &[u8]) -> Option<f64> {
 /// just past it, or `None` when the fast path does not apply (the caller then finds the
 /// token's end and calls [`parse_f64`]). It stops at the first byte that cannot continue
 /// the number; the caller checks that a delimiter follows.
-#[inline]
+#[inline(always)]
 pub fn fast_prefix(src: &[u8], mut i: usize) -> Option<(f64, usize)> {
     let negative = match src.get(i) {
         Some(b'-') => {

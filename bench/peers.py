@@ -374,7 +374,7 @@ def fmt(value, digits=2):
     return f"{value:.{digits}f}"
 
 
-def print_table(rows, n_files, n_common, repeat, fk_cap):
+def print_table(rows, n_files, n_common, repeat, fk_cap, load=None):
     """The one results table, with the notes needed to read it."""
     head = ["library", "ok/fail", "MB/s", "frames/s", "MB/s*", "frames/s*",
             "x uvu*", "FK Mjf/s", "FK x uvu"]
@@ -397,6 +397,9 @@ def print_table(rows, n_files, n_common, repeat, fk_cap):
           "comparison); x uvu = MB/s* / uvu's MB/s*.")
     print("FK Mjf/s: million joint-frames per second (world position of every joint, "
           f"every frame); bvhio: first {fk_cap} frames of each file only.")
+    if load:
+        print(f"1-minute load average at start / end: {load[0]:.2f} / {load[1]:.2f} "
+              f"on {os.cpu_count()} CPUs (anything else running skews the numbers).")
     for r in rows:
         if r["note"]:
             print(f"note {r['library']}: {r['note']}")
@@ -462,6 +465,7 @@ def main(argv):
     files = read_file_list(args.files)
     peers = [p for p in args.peers.split(",") if p]
     started = time.perf_counter()
+    load_start = os.getloadavg()[0]
     per_peer = {}
     for peer in peers:
         log(f"{PYTHON_PEERS[peer]}: {len(files)} files")
@@ -473,16 +477,18 @@ def main(argv):
         rows.append(make_row(PYTHON_PEERS[peer], totals(per_peer[peer]),
                              totals(per_peer[peer], only=set(common))))
     add_ratios(rows)
+    load = (load_start, os.getloadavg()[0])
     if args.json:
         print(json.dumps({
-            "repeat": args.repeat, "files": files, "common_files": common,
+            "repeat": args.repeat, "load_average": load, "files": files,
+            "common_files": common,
             "rows": rows, "rust": rust_raw,
             "python": {PYTHON_PEERS[p]: {"totals": totals(per_peer[p]),
                                           "failures": failures(per_peer[p]),
                                           "per_file": per_peer[p]} for p in peers},
         }, indent=2))
     else:
-        print_table(rows, len(files), len(common), args.repeat, args.bvhio_fk_frames)
+        print_table(rows, len(files), len(common), args.repeat, args.bvhio_fk_frames, load)
         for peer in peers:
             for path, why in failures(per_peer[peer]).items():
                 print(f"failed {PYTHON_PEERS[peer]}: {path}: {why}")

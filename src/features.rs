@@ -55,15 +55,29 @@ pub fn motion_to_theta(motion: &Motion) -> Result<Theta, FeatureError> {
         });
     }
     let joints = motion.skeleton.len();
-    let rotations = motion.local_rotations();
-    let translations = motion.local_translations();
-    let root = |t: usize| translations[t * joints];
-    let mut values = Vec::with_capacity(motion.frames * joints * FEATURES_PER_JOINT);
-    for t in 0..motion.frames {
+    let roots: Vec<DVec3> = motion
+        .local_translations()
+        .into_iter()
+        .step_by(joints.max(1))
+        .collect();
+    Ok(theta_from_rotations(
+        joints,
+        &motion.local_rotations(),
+        &roots,
+    ))
+}
+
+/// Theta from local rotations (`frames * joints`, frame-major) and root positions
+/// (`frames`).
+#[must_use]
+pub fn theta_from_rotations(joints: usize, rotations: &[DQuat], roots: &[DVec3]) -> Theta {
+    let frames = roots.len();
+    let mut values = Vec::with_capacity(frames * joints * FEATURES_PER_JOINT);
+    for t in 0..frames {
         let d = if t == 0 {
             DVec3::ZERO
         } else {
-            root(t) - root(t - 1)
+            roots[t] - roots[t - 1]
         };
         for j in 0..joints {
             let head = if j == 0 { d.to_array() } else { [0.0; 3] };
@@ -71,33 +85,18 @@ pub fn motion_to_theta(motion: &Motion) -> Result<Theta, FeatureError> {
             values.extend(head.iter().chain(&r6).map(|&v| v as f32));
         }
     }
-    let start_position = if motion.frames > 0 {
-        root(0)
-    } else {
-        DVec3::ZERO
-    };
-    Ok(Theta {
-        frames: motion.frames,
+    Theta {
+        frames,
         joints,
         values,
-        start_position,
-    })
+        start_position: roots.first().copied().unwrap_or(DVec3::ZERO),
+    }
 }
 
-/// The motion that Theta describes on `skeleton` (names, hierarchy, offsets), with the
-/// root trajectory integrated from the displacements starting at `theta.start_position`.
-/// The channel layout is that of [`Motion::from_rotations`].
-pub fn theta_to_motion(
-    theta: &Theta,
-    skeleton: &Skeleton,
-    frame_time_s: f64,
-) -> Result<Motion, FeatureError> {
-    if theta.joints != skeleton.len() {
-        return Err(FeatureError::JointCount {
-            theta: theta.joints,
-            skeleton: skeleton.len(),
-        });
-    }
+/// Local rotations (`frames * joints`) and root positions (`frames`) from Theta: the
+/// root trajectory integrated from the displacements, starting at the start position.
+#[must_use]
+pub fn rotations_from_theta(theta: &Theta) -> (Vec<DQuat>, Vec<DVec3>) {
     let mut root = theta.start_position;
     let mut roots = Vec::with_capacity(theta.frames);
     let mut rotations = Vec::with_capacity(theta.frames * theta.joints);
@@ -114,6 +113,24 @@ pub fn theta_to_motion(
             rotations.push(rot6d_to_quat(r6));
         }
     }
+    (rotations, roots)
+}
+
+/// The motion that Theta describes on `skeleton` (names, hierarchy, offsets), with the
+/// root trajectory integrated from the displacements starting at `theta.start_position`.
+/// The channel layout is that of [`Motion::from_rotations`].
+pub fn theta_to_motion(
+    theta: &Theta,
+    skeleton: &Skeleton,
+    frame_time_s: f64,
+) -> Result<Motion, FeatureError> {
+    if theta.joints != skeleton.len() {
+        return Err(FeatureError::JointCount {
+            theta: theta.joints,
+            skeleton: skeleton.len(),
+        });
+    }
+    let (rotations, roots) = rotations_from_theta(theta);
     Ok(Motion::from_rotations(
         skeleton.clone(),
         frame_time_s,

@@ -5,11 +5,16 @@
 //! and its channel values); [`rotation`] and [`kinematics`] hold the geometry;
 //! [`features`] turns a motion into the paper's Theta and back.
 
+pub mod build;
+pub mod clean;
+pub mod dataset;
 pub mod features;
 pub mod ingest;
 pub mod kinematics;
 pub mod motion;
+pub mod pipeline;
 pub mod rotation;
+pub mod shards;
 pub mod skeleton;
 
 pub use motion::Motion;

@@ -9,7 +9,11 @@ use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 use serde_json::json;
 
+use indicatif::{ProgressBar, ProgressStyle};
+use polars::prelude as uvu_polars;
+use uvu::build::{self, BuildOptions, Progress};
 use uvu::ingest::bvh;
+use uvu::pipeline::LoadedPipeline;
 
 /// UvU: build, clean and evaluate the Unified BVH Universe of motion data.
 #[derive(Parser)]
@@ -39,6 +43,82 @@ enum Command {
         #[arg(short = 'o', long = "output")]
         output: PathBuf,
     },
+    /// Build a dataset from a raw folder: read every file, run the pipeline's passes, cut
+    /// windows, dedupe, and write Parquet shards (motions-NNNNN, skeletons, rejects) and
+    /// manifest.json. Every input ends up in the clips or in the rejects, with a reason.
+    /// Resumable: a rerun skips the chunks of files already done (same paths, same
+    /// sha256). Exits 0 when the build ran, even if inputs were rejected.
+    Build {
+        /// The source kind: the first part of every clip id.
+        #[arg(long, value_parser = ["bvh"])]
+        source: String,
+        /// The raw folder (searched recursively for .bvh).
+        #[arg(long)]
+        input: PathBuf,
+        /// The dataset folder to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// The pipeline file (pipelines/*.toml); default: the generic BVH pipeline.
+        #[arg(long)]
+        pipeline: Option<PathBuf>,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Build only part I of N (0-based), for N machines; join them with `uvu merge`.
+        #[arg(long, value_name = "I/N")]
+        shard: Option<String>,
+        /// Files per chunk (the unit of resuming and of --shard).
+        #[arg(long, default_value_t = 256, hide = true)]
+        chunk_files: usize,
+        /// Print the summary as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Join the folders of `uvu build --shard I/N` workers into one dataset, deduping
+    /// clips across them.
+    Merge {
+        /// A worker's output folder (repeat for each).
+        #[arg(long = "data", required = true)]
+        data: Vec<PathBuf>,
+        /// The dataset folder to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// Print the summary as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Tables of a dataset: clips, frames, hours, skeletons and joints per subset; per
+    /// source, subset and split; rejects by stage and reason.
+    Stats {
+        /// The dataset folder.
+        #[arg(long)]
+        data: PathBuf,
+        /// Print the tables as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Write one clip of a dataset as BVH, in diameter units (the skeleton's diameter is
+    /// 1), with only the root translating.
+    Export {
+        /// The dataset folder.
+        #[arg(long)]
+        data: PathBuf,
+        /// The clip id, e.g. `bvh/cmu/02_01#0`.
+        #[arg(long)]
+        clip: String,
+        /// The BVH file to write.
+        #[arg(short = 'o', long = "output")]
+        output: PathBuf,
+        /// Use the canonical joint names instead of the raw ones.
+        #[arg(long)]
+        canonical_names: bool,
+    },
+    /// List the cleaning passes, or print one's documentation.
+    Passes {
+        /// The pass to explain.
+        #[arg(long, value_name = "NAME")]
+        explain: Option<String>,
+    },
 }
 
 fn main() -> ExitCode {
@@ -56,7 +136,274 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Info { file, json } => info(&file, json),
         Command::Convert { input, output } => convert(&input, &output),
+        Command::Build {
+            source,
+            input,
+            out,
+            pipeline,
+            jobs,
+            shard,
+            chunk_files,
+            json,
+        } => {
+            let pipeline = match pipeline {
+                Some(p) => LoadedPipeline::load(&p)?,
+                None => LoadedPipeline::builtin(),
+            };
+            let shard = shard.as_deref().map(parse_shard).transpose()?;
+            let opts = BuildOptions {
+                source,
+                input,
+                out,
+                pipeline,
+                shard,
+                chunk_files,
+            };
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(jobs.unwrap_or(0))
+                .build()?;
+            let bar = Bar::new(json);
+            let summary = pool.install(|| build::build(&opts, &bar))?;
+            bar.0.finish_and_clear();
+            print_summary(&summary, json)
+        }
+        Command::Merge { data, out, json } => {
+            let bar = Bar::new(true);
+            let summary = build::merge(&data, &out, &bar)?;
+            print_summary(&summary, json)
+        }
+        Command::Stats { data, json } => stats(&data, json),
+        Command::Export {
+            data,
+            clip,
+            output,
+            canonical_names,
+        } => {
+            let motion = uvu::dataset::export_clip(&data, &clip, canonical_names)?;
+            write_bvh(&motion, &output)
+        }
+        Command::Passes { explain } => passes(explain.as_deref()),
     }
+}
+
+/// `I/N` with I < N.
+fn parse_shard(text: &str) -> Result<(usize, usize)> {
+    let parsed = text
+        .split_once('/')
+        .and_then(|(i, n)| Some((i.parse().ok()?, n.parse().ok()?)));
+    match parsed {
+        Some((i, n)) if i < n => Ok((i, n)),
+        _ => bail!("--shard wants I/N with 0 <= I < N (e.g. 0/4), found {text:?}"),
+    }
+}
+
+/// An indicatif bar on stderr (hidden when stderr is not a terminal, or with --json).
+struct Bar(ProgressBar);
+
+impl Bar {
+    fn new(hidden: bool) -> Bar {
+        let bar = if hidden {
+            ProgressBar::hidden()
+        } else {
+            ProgressBar::new(0)
+        };
+        bar.set_style(
+            ProgressStyle::with_template(
+                "{bar:40} {pos}/{len} files  {per_sec}  ETA {eta}  {elapsed}",
+            )
+            .expect("a valid template"),
+        );
+        Bar(bar)
+    }
+}
+
+impl Progress for Bar {
+    fn set_total(&self, total: u64) {
+        self.0.set_length(total);
+    }
+    fn advance(&self, n: u64) {
+        self.0.inc(n);
+    }
+}
+
+fn print_summary(summary: &build::Summary, json: bool) -> Result<()> {
+    if json {
+        println!("{}", serde_json::to_string(summary)?);
+        return Ok(());
+    }
+    println!(
+        "{} inputs -> {} clips ({} frames, {:.2} hours), {} skeletons, {} rejects in {:.1} s",
+        summary.inputs,
+        summary.clips,
+        summary.frames,
+        summary.hours,
+        summary.skeletons,
+        summary.rejects,
+        summary.seconds
+    );
+    if summary.resumed_inputs > 0 {
+        println!(
+            "  {} inputs were already done and skipped",
+            summary.resumed_inputs
+        );
+    }
+    for (stage, reasons) in &summary.rejects_by_reason {
+        for (reason, n) in reasons {
+            println!("  rejected at {stage}: {n} x {reason}");
+        }
+    }
+    if !summary.unmapped_names.is_empty() {
+        let n: usize = summary.unmapped_names.values().sum();
+        println!(
+            "  {} distinct joint names unmapped ({n} occurrences); see manifest.json",
+            summary.unmapped_names.len()
+        );
+    }
+    Ok(())
+}
+
+fn stats(data: &Path, as_json: bool) -> Result<()> {
+    let s = uvu::dataset::stats(data)?;
+    let tables = [
+        ("per subset", &s.by_subset),
+        ("per source, subset and split", &s.by_source_subset_split),
+        ("rejects by stage and reason", &s.rejects),
+    ];
+    if as_json {
+        let mut out = serde_json::Map::new();
+        for (name, df) in tables {
+            out.insert(
+                name.replace([' ', ','], "_").replace("__", "_"),
+                table_json(df),
+            );
+        }
+        println!("{}", serde_json::Value::Object(out));
+        return Ok(());
+    }
+    // Plain tables that are easy to read and to diff.
+    for (name, df) in tables {
+        println!("{name}");
+        print!("{}", table_text(df));
+        println!();
+    }
+    Ok(())
+}
+
+/// A DataFrame as a list of JSON objects, one per row.
+fn table_json(df: &uvu_polars::DataFrame) -> serde_json::Value {
+    let names: Vec<String> = df
+        .get_column_names()
+        .iter()
+        .map(|n| n.to_string())
+        .collect();
+    let rows: Vec<serde_json::Value> = (0..df.height())
+        .map(|i| {
+            let mut row = serde_json::Map::new();
+            for (name, column) in names.iter().zip(df.columns()) {
+                let v = column
+                    .get(i)
+                    .map(any_to_json)
+                    .unwrap_or(serde_json::Value::Null);
+                row.insert(name.clone(), v);
+            }
+            serde_json::Value::Object(row)
+        })
+        .collect();
+    serde_json::Value::Array(rows)
+}
+
+fn any_to_json(v: uvu_polars::AnyValue) -> serde_json::Value {
+    use uvu_polars::AnyValue as A;
+    match v {
+        A::Null => serde_json::Value::Null,
+        A::String(s) => s.into(),
+        A::StringOwned(s) => s.as_str().into(),
+        A::Float64(x) => x.into(),
+        A::Float32(x) => f64::from(x).into(),
+        A::Int64(x) => x.into(),
+        A::Int32(x) => x.into(),
+        A::UInt32(x) => x.into(),
+        A::UInt64(x) => x.into(),
+        other => other.to_string().into(),
+    }
+}
+
+/// A DataFrame as aligned text columns.
+fn table_text(df: &uvu_polars::DataFrame) -> String {
+    let names: Vec<String> = df
+        .get_column_names()
+        .iter()
+        .map(|n| n.to_string())
+        .collect();
+    let cells: Vec<Vec<String>> = df
+        .columns()
+        .iter()
+        .map(|c| {
+            (0..df.height())
+                .map(|i| match c.get(i) {
+                    Ok(uvu_polars::AnyValue::Float64(x)) => format!("{x:.3}"),
+                    Ok(uvu_polars::AnyValue::String(s)) => s.to_string(),
+                    Ok(v) => v.to_string(),
+                    Err(_) => String::new(),
+                })
+                .collect()
+        })
+        .collect();
+    let widths: Vec<usize> = names
+        .iter()
+        .zip(&cells)
+        .map(|(n, c)| {
+            c.iter()
+                .map(String::len)
+                .chain([n.len()])
+                .max()
+                .unwrap_or(0)
+        })
+        .collect();
+    let mut out = String::new();
+    let line = |row: Vec<&str>, out: &mut String| {
+        let parts: Vec<String> = row
+            .iter()
+            .zip(&widths)
+            .map(|(v, w)| format!("{v:>w$}"))
+            .collect();
+        out.push_str("  ");
+        out.push_str(&parts.join("  "));
+        out.push('\n');
+    };
+    line(names.iter().map(String::as_str).collect(), &mut out);
+    for i in 0..df.height() {
+        line(cells.iter().map(|c| c[i].as_str()).collect(), &mut out);
+    }
+    out
+}
+
+fn passes(explain: Option<&str>) -> Result<()> {
+    match explain {
+        Some(name) => {
+            let Some(p) = uvu::clean::pass(name) else {
+                let names: Vec<&str> = uvu::clean::PASSES.iter().map(|p| p.name()).collect();
+                bail!("no pass {name:?}; the passes are {}", names.join(", "));
+            };
+            println!("{}\n\n{}", p.name(), p.doc());
+        }
+        None => {
+            println!("The cleaning passes, in their default order (`uvu passes --explain NAME`):");
+            for p in uvu::clean::PASSES.iter() {
+                let first = p.doc().split(". ").next().unwrap_or_default();
+                println!("  {:<12} {first}.", p.name());
+            }
+            println!("Then: windows (`window`, `min_frames`), too-short clips rejected, dedupe.");
+        }
+    }
+    Ok(())
+}
+
+fn write_bvh(motion: &uvu::Motion, output: &Path) -> Result<()> {
+    let text = bvh::to_string(motion);
+    let tmp = output.with_extension("bvh.tmp");
+    std::fs::write(&tmp, text).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, output).with_context(|| format!("writing {}", output.display()))
 }
 
 /// Reads any supported motion file.
@@ -160,10 +507,7 @@ fn info(path: &Path, as_json: bool) -> Result<()> {
 
 fn convert(input: &Path, output: &Path) -> Result<()> {
     let file = read(input)?;
-    let text = bvh::to_string(&file.motion);
-    let tmp = output.with_extension("bvh.tmp");
-    std::fs::write(&tmp, text).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, output).with_context(|| format!("writing {}", output.display()))?;
+    write_bvh(&file.motion, output)?;
     for w in &file.warnings {
         eprintln!("warning: {}: {w}", input.display());
     }

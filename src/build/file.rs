@@ -1,0 +1,193 @@
+//! One input file through reading, the passes and the windows, to shard rows.
+
+use std::path::Path;
+
+use glam::DVec3;
+use sha2::{Digest, Sha256};
+
+use crate::clean::{self, Clip, window};
+use crate::features::theta_from_rotations;
+use crate::ingest::bvh;
+use crate::pipeline::{Pipeline, hex};
+use crate::shards::{MotionRow, RejectRow, SkeletonRow};
+
+/// What one input became.
+pub struct FileResult {
+    pub sha256: String,
+    pub motions: Vec<MotionRow>,
+    /// The cleaned skeleton (also for clips rejected as too short).
+    pub skeleton: Option<SkeletonRow>,
+    pub reject: Option<RejectRow>,
+    pub tail_frames_dropped: u64,
+    /// Raw names the name rules could not map.
+    pub unmapped: Vec<String>,
+}
+
+/// The sha256 of bytes, hex.
+#[must_use]
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    hex(&Sha256::digest(bytes))
+}
+
+/// Reads, cleans and cuts one file (`rel`, relative to `input`).
+#[must_use]
+pub fn process_file(input: &Path, rel: &str, source: &str, pipeline: &Pipeline) -> FileResult {
+    let mut result = FileResult {
+        sha256: String::new(),
+        motions: Vec::new(),
+        skeleton: None,
+        reject: None,
+        tail_frames_dropped: 0,
+        unmapped: Vec::new(),
+    };
+    let reject = |stage: &str, reason: String| {
+        Some(RejectRow {
+            raw_path: rel.to_string(),
+            stage: stage.to_string(),
+            reason,
+        })
+    };
+    let bytes = match std::fs::read(input.join(rel)) {
+        Ok(b) => b,
+        Err(e) => {
+            result.reject = reject("read", e.to_string());
+            return result;
+        }
+    };
+    result.sha256 = sha256_hex(&bytes);
+    let file = match bvh::read(&bytes) {
+        Ok(f) => f,
+        Err(e) => {
+            result.reject = reject("read", e.to_string());
+            return result;
+        }
+    };
+    let mut clip = Clip::from_motion(&file.motion);
+    if let Err((stage, why)) = clean::run(&mut clip, pipeline) {
+        result.reject = reject(stage, why.0);
+        return result;
+    }
+    let (subset, species) = pipeline.label(rel);
+    let skeleton = skeleton_row(&clip, &subset, &species);
+    result.unmapped = clip
+        .unmapped
+        .iter()
+        .map(|&j| clip.names[j].clone())
+        .collect();
+    let split = split_of(rel, &subset, &species, pipeline);
+    match window::cut(&clip, pipeline.window, pipeline.min_frames) {
+        Err(why) => result.reject = reject("window", why.0),
+        Ok((windows, dropped)) => {
+            result.tail_frames_dropped = dropped as u64;
+            let stem = rel.rsplit_once('.').map_or(rel, |(s, _)| s);
+            for (w, c) in windows.iter().enumerate() {
+                let n = c.joints();
+                let roots: Vec<DVec3> = c.translations.iter().step_by(n).copied().collect();
+                let theta = theta_from_rotations(n, &c.rotations, &roots);
+                let start = theta.start_position.to_array();
+                let mut h = Sha256::new();
+                h.update(skeleton.skeleton.as_bytes());
+                for v in &theta.values {
+                    h.update(v.to_le_bytes());
+                }
+                for v in start {
+                    h.update(v.to_le_bytes());
+                }
+                result.motions.push(MotionRow {
+                    id: format!("{source}/{stem}#{w}"),
+                    source: source.to_string(),
+                    subset: subset.clone(),
+                    species: species.clone(),
+                    split: split.clone(),
+                    skeleton: skeleton.skeleton.clone(),
+                    fps: c.fps(),
+                    frames: c.frames as i64,
+                    joints: n as i64,
+                    theta: theta.values,
+                    start_position: start,
+                    texts: Vec::new(),
+                    raw_path: rel.to_string(),
+                    raw_start_frame: c.raw_start_frame as i64,
+                    raw_sha256: result.sha256.clone(),
+                    passes: clip.passes.clone(),
+                    duplicate_of: None,
+                    content_hash: hex(&h.finalize()[..16]),
+                });
+            }
+        }
+    }
+    result.skeleton = Some(skeleton);
+    result
+}
+
+/// The skeleton row of a cleaned clip; its hash covers canonical names, parents and
+/// offsets rounded to 1e-6 (16 hex chars of a sha256).
+#[must_use]
+pub fn skeleton_row(clip: &Clip, subset: &str, species: &str) -> SkeletonRow {
+    let parents: Vec<i32> = clip
+        .parents
+        .iter()
+        .map(|p| p.map_or(-1, |p| p as i32))
+        .collect();
+    let mut h = Sha256::new();
+    for (j, name) in clip.canonical.iter().enumerate() {
+        h.update(name.as_bytes());
+        h.update([0]);
+        h.update(parents[j].to_le_bytes());
+        for v in clip.offsets[j].to_array() {
+            h.update(((v * 1e6).round() as i64).to_le_bytes());
+        }
+    }
+    SkeletonRow {
+        skeleton: hex(&h.finalize()[..8]),
+        names: clip.names.clone(),
+        canonical_names: clip.canonical.clone(),
+        parents,
+        offsets: clip
+            .offsets
+            .iter()
+            .flat_map(|o| o.to_array().map(|v| v as f32))
+            .collect(),
+        diameter_raw: clip.diameter_raw,
+        subset: subset.to_string(),
+        species: species.to_string(),
+        rotation_orders: clip.orders.iter().map(|o| o.name()).collect(),
+        end_site_parents: clip.end_sites.iter().map(|e| e.parent as i32).collect(),
+        end_site_offsets: clip
+            .end_sites
+            .iter()
+            .flat_map(|e| e.offset.to_array().map(|v| v as f32))
+            .collect(),
+    }
+}
+
+/// The split of a file: a seeded hash of its path (so windows never straddle splits); under
+/// the `species` rule, one species of every subset (the lowest seeded hash among the
+/// pipeline's labels) goes to test whole.
+#[must_use]
+pub fn split_of(rel: &str, subset: &str, species: &str, pipeline: &Pipeline) -> String {
+    let s = &pipeline.split;
+    let unit = |key: &str| {
+        let d = Sha256::digest(format!("{}:{key}", s.seed).as_bytes());
+        u64::from_le_bytes(d[..8].try_into().expect("8 bytes")) as f64 / 2f64.powi(64)
+    };
+    if s.rule == "species" {
+        let test_species = pipeline
+            .labels
+            .iter()
+            .filter(|l| l.subset == subset)
+            .min_by(|a, b| unit(&a.species).total_cmp(&unit(&b.species)))
+            .map(|l| l.species.as_str());
+        if test_species == Some(species) {
+            return "test".into();
+        }
+    }
+    let u = unit(rel);
+    if u < s.test {
+        "test".into()
+    } else if u < s.test + s.val {
+        "val".into()
+    } else {
+        "train".into()
+    }
+}

@@ -1,0 +1,441 @@
+//! `uvu build` and `uvu merge`: a raw folder to a dataset folder (CONTRACTS.md "Shards").
+//!
+//! Inputs are sorted by relative path and cut into chunks of `chunk_files` files. Each
+//! chunk is processed in parallel (rayon) and written to `OUT/.chunks/chunk-NNNNN/` (its
+//! motions, skeletons, rejects, then `done.json` listing its inputs and their sha256):
+//! memory stays bounded by one chunk, a rerun skips chunks whose inputs are unchanged, and
+//! `--shard I/N` gives worker I the chunks k with k mod N = I. Merging reads the chunks in
+//! order, dedupes identical clips across all of them (the first wins; later ones become
+//! rejects "duplicate of ID"), and writes `motions-NNNNN.parquet` (NNNNN = chunk),
+//! `skeletons.parquet`, `rejects.parquet` and `manifest.json`. A build without `--shard`
+//! merges itself, so one build and N merged workers give the same bytes.
+
+mod file;
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::{Path, PathBuf};
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use crate::pipeline::LoadedPipeline;
+use crate::shards::{self, MotionRow, RejectRow, ShardError, SkeletonRow};
+
+pub use file::process_file;
+
+/// What a build reads and writes.
+#[derive(Clone, Debug)]
+pub struct BuildOptions {
+    /// The source kind (`bvh`), the first part of every clip id.
+    pub source: String,
+    pub input: PathBuf,
+    pub out: PathBuf,
+    pub pipeline: LoadedPipeline,
+    /// `(i, n)`: this worker builds chunks k with k mod n == i and does not merge.
+    pub shard: Option<(usize, usize)>,
+    /// Files per chunk.
+    pub chunk_files: usize,
+}
+
+/// Progress of a long job, reported by the library and drawn by the CLI.
+pub trait Progress: Sync {
+    /// The number of units of work.
+    fn set_total(&self, total: u64);
+    /// `n` more units done.
+    fn advance(&self, n: u64);
+}
+
+/// A progress sink that shows nothing.
+pub struct NoProgress;
+
+impl Progress for NoProgress {
+    fn set_total(&self, _: u64) {}
+    fn advance(&self, _: u64) {}
+}
+
+/// Why a build or merge failed (a rejected input is not a failure).
+#[derive(Debug, Error)]
+pub enum BuildError {
+    #[error("{path}: {err}")]
+    Io { path: String, err: std::io::Error },
+    #[error(transparent)]
+    Shard(#[from] ShardError),
+    #[error("{0}")]
+    Invalid(String),
+}
+
+fn io_err(path: &Path) -> impl Fn(std::io::Error) -> BuildError + '_ {
+    move |err| BuildError::Io {
+        path: path.display().to_string(),
+        err,
+    }
+}
+
+/// What a build or merge produced (`--json` prints it).
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct Summary {
+    pub inputs: usize,
+    pub clips: usize,
+    pub rejects: usize,
+    pub skeletons: usize,
+    pub frames: u64,
+    pub hours: f64,
+    pub seconds: f64,
+    /// Inputs of chunks that were already done and skipped.
+    pub resumed_inputs: usize,
+    /// Frames of window tails shorter than `min_frames`, dropped.
+    pub tail_frames_dropped: u64,
+    /// Rejects by stage, then reason.
+    pub rejects_by_reason: BTreeMap<String, BTreeMap<String, usize>>,
+    /// Raw names the name rules could not map, with their counts over clips' skeletons.
+    pub unmapped_names: BTreeMap<String, usize>,
+}
+
+/// `done.json` of a chunk: its inputs, their hashes, and what it produced.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+struct ChunkDone {
+    chunk: usize,
+    inputs: Vec<(String, String)>,
+    tail_frames_dropped: u64,
+    unmapped_names: BTreeMap<String, usize>,
+}
+
+/// `build.json` of a build folder: what every chunk of it was built with.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+struct BuildInfo {
+    source: String,
+    pipeline_file: String,
+    pipeline_sha256: String,
+    inputs: usize,
+    chunks: usize,
+    chunk_files: usize,
+    shard: Option<(usize, usize)>,
+}
+
+/// Every `.bvh` file under `input`, as `/`-separated paths relative to it, sorted.
+pub fn discover(input: &Path) -> Result<Vec<String>, BuildError> {
+    let mut out = Vec::new();
+    let mut stack = vec![input.to_path_buf()];
+    while let Some(dir) = stack.pop() {
+        for entry in std::fs::read_dir(&dir).map_err(io_err(&dir))? {
+            let path = entry.map_err(io_err(&dir))?.path();
+            if path.is_dir() {
+                stack.push(path);
+            } else if path
+                .extension()
+                .is_some_and(|e| e.eq_ignore_ascii_case("bvh"))
+            {
+                let rel = path.strip_prefix(input).unwrap_or(&path);
+                let parts: Vec<String> = rel
+                    .components()
+                    .map(|c| c.as_os_str().to_string_lossy().into_owned())
+                    .collect();
+                out.push(parts.join("/"));
+            }
+        }
+    }
+    out.sort();
+    Ok(out)
+}
+
+fn chunk_dir(out: &Path, chunk: usize) -> PathBuf {
+    out.join(".chunks").join(format!("chunk-{chunk:05}"))
+}
+
+/// Builds (or resumes) a dataset; merges it unless `shard` is set.
+pub fn build(opts: &BuildOptions, progress: &dyn Progress) -> Result<Summary, BuildError> {
+    let started = std::time::Instant::now();
+    if !opts.input.is_dir() {
+        return Err(BuildError::Invalid(format!(
+            "{}: not a folder",
+            opts.input.display()
+        )));
+    }
+    let files = discover(&opts.input)?;
+    let size = opts.chunk_files.max(1);
+    let chunks = files.len().div_ceil(size);
+    let mine: Vec<usize> = (0..chunks)
+        .filter(|k| opts.shard.is_none_or(|(i, n)| k % n == i))
+        .collect();
+    std::fs::create_dir_all(opts.out.join(".chunks")).map_err(io_err(&opts.out))?;
+    let info = BuildInfo {
+        source: opts.source.clone(),
+        pipeline_file: opts.pipeline.file.clone(),
+        pipeline_sha256: opts.pipeline.sha256.clone(),
+        inputs: files.len(),
+        chunks,
+        chunk_files: size,
+        shard: opts.shard,
+    };
+    write_json(&opts.out.join("build.json"), &info)?;
+    progress.set_total(
+        mine.iter()
+            .map(|&k| chunk_len(files.len(), size, k) as u64)
+            .sum(),
+    );
+    let mut resumed = 0;
+    for &k in &mine {
+        let inputs = &files[k * size..((k + 1) * size).min(files.len())];
+        if chunk_is_done(opts, k, inputs)? {
+            resumed += inputs.len();
+        } else {
+            build_chunk(opts, k, inputs, progress)?;
+        }
+        progress.advance(0);
+    }
+    let mut summary = if opts.shard.is_none() {
+        merge(std::slice::from_ref(&opts.out), &opts.out, progress)?
+    } else {
+        Summary {
+            inputs: mine.iter().map(|&k| chunk_len(files.len(), size, k)).sum(),
+            ..Summary::default()
+        }
+    };
+    summary.resumed_inputs = resumed;
+    summary.seconds = started.elapsed().as_secs_f64();
+    Ok(summary)
+}
+
+fn chunk_len(total: usize, size: usize, k: usize) -> usize {
+    ((k + 1) * size).min(total) - k * size
+}
+
+/// Whether chunk `k` was built from exactly these inputs (relative paths and sha256).
+fn chunk_is_done(opts: &BuildOptions, k: usize, inputs: &[String]) -> Result<bool, BuildError> {
+    let done = chunk_dir(&opts.out, k).join("done.json");
+    let Ok(text) = std::fs::read_to_string(&done) else {
+        return Ok(false);
+    };
+    let Ok(done) = serde_json::from_str::<ChunkDone>(&text) else {
+        return Ok(false);
+    };
+    if done.inputs.len() != inputs.len() {
+        return Ok(false);
+    }
+    let same = inputs
+        .par_iter()
+        .zip(&done.inputs)
+        .all(|(rel, (path, sha))| {
+            rel == path
+                && std::fs::read(opts.input.join(rel)).is_ok_and(|b| &file::sha256_hex(&b) == sha)
+        });
+    Ok(same)
+}
+
+fn build_chunk(
+    opts: &BuildOptions,
+    k: usize,
+    inputs: &[String],
+    progress: &dyn Progress,
+) -> Result<(), BuildError> {
+    let results: Vec<file::FileResult> = inputs
+        .par_iter()
+        .map(|rel| {
+            let r = process_file(&opts.input, rel, &opts.source, &opts.pipeline.pipeline);
+            progress.advance(1);
+            r
+        })
+        .collect();
+    let dir = chunk_dir(&opts.out, k);
+    let _ = std::fs::remove_file(dir.join("done.json"));
+    std::fs::create_dir_all(&dir).map_err(io_err(&dir))?;
+    let mut motions = Vec::new();
+    let mut skeletons: BTreeMap<String, SkeletonRow> = BTreeMap::new();
+    let mut rejects = Vec::new();
+    let mut done = ChunkDone {
+        chunk: k,
+        inputs: Vec::new(),
+        tail_frames_dropped: 0,
+        unmapped_names: BTreeMap::new(),
+    };
+    for (rel, r) in inputs.iter().zip(results) {
+        done.inputs.push((rel.clone(), r.sha256));
+        done.tail_frames_dropped += r.tail_frames_dropped;
+        if !r.motions.is_empty() {
+            for name in r.unmapped {
+                *done.unmapped_names.entry(name).or_default() += 1;
+            }
+        }
+        motions.extend(r.motions);
+        if let Some(s) = r.skeleton {
+            skeletons.entry(s.skeleton.clone()).or_insert(s);
+        }
+        rejects.extend(r.reject);
+    }
+    let skeletons: Vec<SkeletonRow> = skeletons.into_values().collect();
+    shards::write_motions(&dir.join("motions.parquet"), &motions)?;
+    shards::write_skeletons(&dir.join("skeletons.parquet"), &skeletons)?;
+    shards::write_rejects(&dir.join("rejects.parquet"), &rejects)?;
+    write_json(&dir.join("done.json"), &done)
+}
+
+fn write_json(path: &Path, value: &impl Serialize) -> Result<(), BuildError> {
+    let tmp = path.with_extension("json.tmp");
+    let text = serde_json::to_string_pretty(value).expect("serializable") + "\n";
+    std::fs::write(&tmp, text).map_err(io_err(&tmp))?;
+    std::fs::rename(&tmp, path).map_err(io_err(path))
+}
+
+fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T, BuildError> {
+    let text = std::fs::read_to_string(path).map_err(io_err(path))?;
+    serde_json::from_str(&text).map_err(|e| BuildError::Invalid(format!("{}: {e}", path.display())))
+}
+
+/// Unions the chunks of build folders (one build, or the workers of a `--shard` build),
+/// dedupes clips across them and writes one dataset to `out`.
+pub fn merge(data: &[PathBuf], out: &Path, progress: &dyn Progress) -> Result<Summary, BuildError> {
+    let started = std::time::Instant::now();
+    let infos: Vec<BuildInfo> = data
+        .iter()
+        .map(|d| read_json(&d.join("build.json")))
+        .collect::<Result<_, _>>()?;
+    let first = infos
+        .first()
+        .ok_or_else(|| BuildError::Invalid("merge needs at least one --data folder".into()))?;
+    for (d, i) in data.iter().zip(&infos) {
+        let same = (
+            &i.source,
+            &i.pipeline_sha256,
+            i.inputs,
+            i.chunks,
+            i.chunk_files,
+        ) == (
+            &first.source,
+            &first.pipeline_sha256,
+            first.inputs,
+            first.chunks,
+            first.chunk_files,
+        );
+        if !same {
+            return Err(BuildError::Invalid(format!(
+                "{} was built from other inputs or another pipeline than {}",
+                d.display(),
+                data[0].display()
+            )));
+        }
+    }
+    // Each chunk from the first folder that has it done.
+    let mut sources: Vec<Option<PathBuf>> = vec![None; first.chunks];
+    for d in data {
+        for (k, slot) in sources.iter_mut().enumerate() {
+            if slot.is_none() && chunk_dir(d, k).join("done.json").is_file() {
+                *slot = Some(chunk_dir(d, k));
+            }
+        }
+    }
+    let missing: Vec<String> = (0..first.chunks)
+        .filter(|k| sources[*k].is_none())
+        .map(|k| k.to_string())
+        .collect();
+    if !missing.is_empty() {
+        return Err(BuildError::Invalid(format!(
+            "chunks {} are missing: build them (every --shard worker) before merging",
+            missing.join(", ")
+        )));
+    }
+    std::fs::create_dir_all(out).map_err(io_err(out))?;
+    let mut seen: HashMap<String, String> = HashMap::new();
+    let mut skeletons: BTreeMap<String, SkeletonRow> = BTreeMap::new();
+    let mut rejects: Vec<RejectRow> = Vec::new();
+    let mut summary = Summary {
+        inputs: first.inputs,
+        ..Summary::default()
+    };
+    let mut counts = Counts::default();
+    let mut written = Vec::new();
+    for (k, dir) in sources.iter().enumerate() {
+        let dir = dir.as_ref().expect("checked above");
+        let done: ChunkDone = read_json(&dir.join("done.json"))?;
+        summary.tail_frames_dropped += done.tail_frames_dropped;
+        for (name, n) in done.unmapped_names {
+            *summary.unmapped_names.entry(name).or_default() += n;
+        }
+        let mut kept: Vec<MotionRow> = Vec::new();
+        for row in shards::read_motions(&dir.join("motions.parquet"))? {
+            if let Some(original) = seen.get(&row.content_hash) {
+                rejects.push(RejectRow {
+                    raw_path: row.raw_path.clone(),
+                    stage: "dedupe".into(),
+                    reason: format!("duplicate of {original}"),
+                });
+                continue;
+            }
+            seen.insert(row.content_hash.clone(), row.id.clone());
+            counts.add(&row);
+            summary.frames += row.frames as u64;
+            summary.hours += row.frames as f64 / row.fps / 3600.0;
+            kept.push(row);
+        }
+        summary.clips += kept.len();
+        let name = format!("motions-{k:05}.parquet");
+        shards::write_motions(&out.join(&name), &kept)?;
+        written.push(name);
+        for s in shards::read_skeletons(&dir.join("skeletons.parquet"))? {
+            skeletons.entry(s.skeleton.clone()).or_insert(s);
+        }
+        rejects.extend(shards::read_rejects(&dir.join("rejects.parquet"))?);
+        progress.advance(0);
+    }
+    // Shards of an earlier build with more chunks would be read as part of this one.
+    for entry in std::fs::read_dir(out).map_err(io_err(out))? {
+        let name = entry
+            .map_err(io_err(out))?
+            .file_name()
+            .to_string_lossy()
+            .into_owned();
+        if name.starts_with("motions-") && name.ends_with(".parquet") && !written.contains(&name) {
+            let stale = out.join(&name);
+            std::fs::remove_file(&stale).map_err(io_err(&stale))?;
+        }
+    }
+    rejects.sort();
+    for r in &rejects {
+        *summary
+            .rejects_by_reason
+            .entry(r.stage.clone())
+            .or_default()
+            .entry(r.reason.clone())
+            .or_default() += 1;
+    }
+    summary.rejects = rejects.len();
+    summary.skeletons = skeletons.len();
+    let skeletons: Vec<SkeletonRow> = skeletons.into_values().collect();
+    shards::write_skeletons(&out.join("skeletons.parquet"), &skeletons)?;
+    shards::write_rejects(&out.join("rejects.parquet"), &rejects)?;
+    let manifest = serde_json::json!({
+        "schema_version": shards::SCHEMA_VERSION,
+        "uvu_version": env!("CARGO_PKG_VERSION"),
+        "source": first.source,
+        "pipeline": { "file": first.pipeline_file, "sha256": first.pipeline_sha256 },
+        "inputs": summary.inputs,
+        "clips": summary.clips,
+        "rejects": summary.rejects,
+        "skeletons": summary.skeletons,
+        "frames": summary.frames,
+        "hours": summary.hours,
+        "shards": written,
+        "counts": counts,
+        "tail_frames_dropped": summary.tail_frames_dropped,
+        "unmapped_names": summary.unmapped_names,
+    });
+    write_json(&out.join("manifest.json"), &manifest)?;
+    summary.seconds = started.elapsed().as_secs_f64();
+    Ok(summary)
+}
+
+/// Clip counts per source, subset and split.
+#[derive(Default, Serialize)]
+struct Counts {
+    source: BTreeMap<String, usize>,
+    subset: BTreeMap<String, usize>,
+    split: BTreeMap<String, usize>,
+}
+
+impl Counts {
+    fn add(&mut self, row: &MotionRow) {
+        *self.source.entry(row.source.clone()).or_default() += 1;
+        *self.subset.entry(row.subset.clone()).or_default() += 1;
+        *self.split.entry(row.split.clone()).or_default() += 1;
+    }
+}

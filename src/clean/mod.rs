@@ -1,0 +1,94 @@
+//! The cleaning passes (paper appendix B), each a small type with a name, a doc and a
+//! report, listed in one registry ([`PASSES`]); a pipeline file gives their order.
+//!
+//! Passes work on a [`Clip`]: local rotations and translations per frame (quaternions,
+//! f64), so that folding joints and moving roots is exact. Every pass except the filters
+//! and the resampling keeps the world positions of the kept joints (up to the uniform
+//! scale of `scale`).
+
+mod bone_length;
+mod clip;
+mod drop_joints;
+pub mod names;
+mod names_pass;
+mod resample;
+mod root_fix;
+mod scale;
+mod translation;
+pub mod window;
+
+pub use clip::Clip;
+
+use crate::pipeline::Pipeline;
+
+/// What a pass did to a clip, in a sentence or two.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PassReport {
+    /// Whether the clip changed.
+    pub changed: bool,
+    /// What changed, for people.
+    pub notes: Vec<String>,
+}
+
+impl PassReport {
+    /// A report of no change.
+    #[must_use]
+    pub fn unchanged() -> PassReport {
+        PassReport::default()
+    }
+
+    /// A report of a change.
+    #[must_use]
+    pub fn changed(note: impl Into<String>) -> PassReport {
+        PassReport {
+            changed: true,
+            notes: vec![note.into()],
+        }
+    }
+}
+
+/// Why a clip is not in the dataset: the reason, for people.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Rejected(pub String);
+
+/// One cleaning pass.
+pub trait Pass: Sync {
+    /// The name used in pipeline files and in `passes` of a clip.
+    fn name(&self) -> &'static str;
+    /// What it does, why, and an example (printed by `uvu passes --explain NAME`).
+    fn doc(&self) -> &'static str;
+    /// Runs the pass on a clip.
+    fn run(&self, clip: &mut Clip, pipeline: &Pipeline) -> Result<PassReport, Rejected>;
+}
+
+/// Every pass, in the default order.
+pub static PASSES: [&dyn Pass; 7] = [
+    &drop_joints::DropJoints,
+    &root_fix::RootFix,
+    &translation::Translation,
+    &bone_length::BoneLength,
+    &names_pass::Names,
+    &scale::Scale,
+    &resample::Resample,
+];
+
+/// The pass called `name`.
+#[must_use]
+pub fn pass(name: &str) -> Option<&'static dyn Pass> {
+    PASSES.iter().copied().find(|p| p.name() == name)
+}
+
+/// Runs the pipeline's passes in order; the first rejection stops, naming its pass.
+pub fn run(
+    clip: &mut Clip,
+    pipeline: &Pipeline,
+) -> Result<Vec<(&'static str, PassReport)>, (&'static str, Rejected)> {
+    let mut reports = Vec::new();
+    for name in &pipeline.passes {
+        let p = pass(name).expect("pipeline passes are checked on load");
+        let report = p.run(clip, pipeline).map_err(|r| (p.name(), r))?;
+        clip.passes.push(p.name().to_string());
+        reports.push((p.name(), report));
+    }
+    Ok(reports)
+}

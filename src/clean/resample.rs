@@ -1,0 +1,81 @@
+use super::{Clip, Pass, PassReport, Rejected};
+use crate::motion::nominal_fps;
+use crate::pipeline::Pipeline;
+
+/// Brings a clip to the pipeline's frame rate.
+pub struct Resample;
+
+impl Pass for Resample {
+    fn name(&self) -> &'static str {
+        "resample"
+    }
+
+    fn doc(&self) -> &'static str {
+        "Resamples to the pipeline's `fps` (30 by default), working from the nominal fps \
+         (1 / Frame Time rounded to an integer when within 0.1%). When the nominal fps is a \
+         whole multiple m of the target, the clip takes every m-th raw frame exactly, no \
+         interpolation (clip frame k is raw frame k*m). Otherwise rotations are slerped and \
+         translations interpolated linearly at the target's frame times.\n\
+         Why: one frame rate across datasets, so that windows and token rates mean the same \
+         thing everywhere.\n\
+         Example: a 120 fps CMU clip of 1000 frames becomes 250 frames at 30 fps (raw \
+         frames 0, 4, 8, ...)."
+    }
+
+    fn run(&self, clip: &mut Clip, pipeline: &Pipeline) -> Result<PassReport, Rejected> {
+        let raw = nominal_fps(clip.fps());
+        let target = pipeline.fps;
+        if (raw - target).abs() < 1e-9 * target {
+            clip.frame_time_s = 1.0 / target;
+            return Ok(PassReport::unchanged());
+        }
+        let n = clip.joints();
+        let ratio = raw / target;
+        let m = ratio.round();
+        if m >= 1.0 && (ratio - m).abs() < 1e-9 {
+            let m = m as usize;
+            let keep: Vec<usize> = (0..clip.frames).step_by(m).collect();
+            clip.rotations = gather(&clip.rotations, n, &keep);
+            clip.translations = gather(&clip.translations, n, &keep);
+            clip.frames = keep.len();
+            clip.raw_step *= m as f64;
+            clip.frame_time_s = 1.0 / target;
+            return Ok(PassReport::changed(format!(
+                "{raw} fps -> {target} fps: every {m}th frame"
+            )));
+        }
+        // Interpolate at times k / target over the raw clip's span.
+        let span = (clip.frames.max(1) - 1) as f64 / raw;
+        let frames = (span * target + 1e-9).floor() as usize + 1;
+        let (mut rot, mut trans) = (
+            Vec::with_capacity(frames * n),
+            Vec::with_capacity(frames * n),
+        );
+        for k in 0..frames {
+            let x = k as f64 * ratio;
+            let i = (x.floor() as usize).min(clip.frames - 1);
+            let next = (i + 1).min(clip.frames - 1);
+            let w = x - i as f64;
+            for j in 0..n {
+                let (a, b) = (i * n + j, next * n + j);
+                rot.push(clip.rotations[a].slerp(clip.rotations[b], w));
+                trans.push(clip.translations[a].lerp(clip.translations[b], w));
+            }
+        }
+        clip.rotations = rot;
+        clip.translations = trans;
+        clip.frames = frames;
+        clip.raw_step *= ratio;
+        clip.frame_time_s = 1.0 / target;
+        Ok(PassReport::changed(format!(
+            "{raw} fps -> {target} fps: interpolated"
+        )))
+    }
+}
+
+fn gather<T: Copy>(v: &[T], n: usize, frames: &[usize]) -> Vec<T> {
+    frames
+        .iter()
+        .flat_map(|&t| v[t * n..(t + 1) * n].iter().copied())
+        .collect()
+}

@@ -1,0 +1,306 @@
+//! Pipeline files (`pipelines/*.toml`): pass order, thresholds, fps, windows, split rule
+//! and subset / species labels for one source folder.
+
+use std::path::Path;
+
+use serde::Deserialize;
+use sha2::{Digest, Sha256};
+use thiserror::Error;
+
+/// The subsets of the Unified BVH Universe.
+pub const SUBSETS: [&str; 7] = [
+    "human",
+    "quadruped",
+    "biped",
+    "flying",
+    "multileg",
+    "serpentine",
+    "other",
+];
+
+/// A pipeline: what `uvu build` does to each file of one source.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Pipeline {
+    /// A one-line description.
+    #[serde(default)]
+    pub description: String,
+    /// The passes, in order (see `uvu passes`).
+    #[serde(default = "default_passes")]
+    pub passes: Vec<String>,
+    /// Target frame rate of the clips.
+    #[serde(default = "default_fps")]
+    pub fps: f64,
+    /// The longest clip in frames; longer ones are cut into windows without overlap.
+    #[serde(default = "default_window")]
+    pub window: usize,
+    /// Clips (and window tails) shorter than this many frames are not clips.
+    #[serde(default = "default_min_frames")]
+    pub min_frames: usize,
+    /// A non-root translation that varies by at most this fraction of the diameter
+    /// becomes its mean offset; more rejects the clip.
+    #[serde(default = "default_translation_tolerance")]
+    pub translation_tolerance: f64,
+    /// A bone longer than this fraction of the diameter rejects the clip.
+    #[serde(default = "default_max_bone")]
+    pub max_bone: f64,
+    /// Joint-name patterns (`*` matches anything) of helper joints to drop, e.g.
+    /// `"*Footsteps"`.
+    #[serde(default)]
+    pub drop_joints: Vec<String>,
+    /// Joint-name patterns of dummy roots (outside the body) to fold into their one child.
+    #[serde(default = "default_dummy_roots")]
+    pub dummy_roots: Vec<String>,
+    #[serde(default)]
+    pub split: Split,
+    /// Labels by path prefix (relative to `--input`); the longest matching prefix wins.
+    #[serde(default)]
+    pub labels: Vec<Label>,
+}
+
+/// How clips are split into train / val / test.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Split {
+    /// `hash`: a seeded hash of `raw_path`; `species`: at least one species of every
+    /// subset in test (the paper's Truebones rule), then by hash.
+    #[serde(default = "default_rule")]
+    pub rule: String,
+    #[serde(default)]
+    pub seed: u64,
+    /// Share of files in test.
+    #[serde(default = "default_test")]
+    pub test: f64,
+    /// Share of files in val.
+    #[serde(default)]
+    pub val: f64,
+}
+
+impl Default for Split {
+    fn default() -> Self {
+        Split {
+            rule: default_rule(),
+            seed: 0,
+            test: default_test(),
+            val: 0.0,
+        }
+    }
+}
+
+/// Subset and species of the files under a path prefix.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Label {
+    #[serde(default)]
+    pub prefix: String,
+    pub subset: String,
+    pub species: String,
+}
+
+fn default_passes() -> Vec<String> {
+    [
+        "drop_joints",
+        "root_fix",
+        "translation",
+        "bone_length",
+        "names",
+        "scale",
+        "resample",
+    ]
+    .map(String::from)
+    .to_vec()
+}
+fn default_fps() -> f64 {
+    30.0
+}
+fn default_window() -> usize {
+    240
+}
+fn default_min_frames() -> usize {
+    16
+}
+fn default_translation_tolerance() -> f64 {
+    1e-3
+}
+fn default_max_bone() -> f64 {
+    0.6
+}
+fn default_dummy_roots() -> Vec<String> {
+    [
+        "joint_Root",
+        "Bip01",
+        "Root",
+        "Armature",
+        "Reference",
+        "World",
+    ]
+    .map(String::from)
+    .to_vec()
+}
+fn default_rule() -> String {
+    "hash".into()
+}
+fn default_test() -> f64 {
+    0.15
+}
+
+/// Why a pipeline file cannot be used.
+#[derive(Debug, Error)]
+pub enum PipelineError {
+    #[error("{path}: {err}")]
+    Io { path: String, err: std::io::Error },
+    #[error("{path}: {err}")]
+    Toml { path: String, err: toml::de::Error },
+    #[error("{path}: {message}")]
+    Invalid { path: String, message: String },
+}
+
+/// A pipeline and where it came from.
+#[derive(Clone, Debug)]
+pub struct LoadedPipeline {
+    pub pipeline: Pipeline,
+    /// The file name, or `builtin:bvh.toml`.
+    pub file: String,
+    /// sha256 of the file's text, hex.
+    pub sha256: String,
+}
+
+/// The generic BVH pipeline, compiled in.
+pub const BUILTIN_BVH: &str = include_str!("../pipelines/bvh.toml");
+
+impl LoadedPipeline {
+    /// Reads and checks a pipeline file.
+    pub fn load(path: &Path) -> Result<LoadedPipeline, PipelineError> {
+        let shown = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|err| PipelineError::Io {
+            path: shown.clone(),
+            err,
+        })?;
+        Self::parse(&text, shown)
+    }
+
+    /// The built-in pipeline for a source kind.
+    pub fn builtin() -> LoadedPipeline {
+        Self::parse(BUILTIN_BVH, "builtin:pipelines/bvh.toml".into())
+            .expect("the built-in pipeline is valid")
+    }
+
+    fn parse(text: &str, file: String) -> Result<LoadedPipeline, PipelineError> {
+        let pipeline: Pipeline = toml::from_str(text).map_err(|err| PipelineError::Toml {
+            path: file.clone(),
+            err,
+        })?;
+        pipeline
+            .validate()
+            .map_err(|message| PipelineError::Invalid {
+                path: file.clone(),
+                message,
+            })?;
+        Ok(LoadedPipeline {
+            pipeline,
+            file,
+            sha256: hex(&Sha256::digest(text.as_bytes())),
+        })
+    }
+}
+
+impl Pipeline {
+    fn validate(&self) -> Result<(), String> {
+        if !(self.fps.is_finite() && self.fps > 0.0) {
+            return Err(format!("fps must be > 0, found {}", self.fps));
+        }
+        if self.window == 0 || self.min_frames == 0 || self.min_frames > self.window {
+            return Err("need 0 < min_frames <= window".into());
+        }
+        for name in &self.passes {
+            if crate::clean::pass(name).is_none() {
+                return Err(format!(
+                    "unknown pass {name:?} (see `uvu passes` for the list)"
+                ));
+            }
+        }
+        for l in &self.labels {
+            if !SUBSETS.contains(&l.subset.as_str()) {
+                return Err(format!(
+                    "subset {:?} is not one of {}",
+                    l.subset,
+                    SUBSETS.join(", ")
+                ));
+            }
+        }
+        if !["hash", "species"].contains(&self.split.rule.as_str()) {
+            return Err(format!(
+                "split rule {:?} is not hash or species",
+                self.split.rule
+            ));
+        }
+        let shares = self.split.test + self.split.val;
+        if !(0.0..=1.0).contains(&shares) {
+            return Err("split.test + split.val must be within 0..1".into());
+        }
+        Ok(())
+    }
+
+    /// The label of a file by its path relative to `--input` (`/`-separated).
+    #[must_use]
+    pub fn label(&self, raw_path: &str) -> (String, String) {
+        self.labels
+            .iter()
+            .filter(|l| raw_path.starts_with(&l.prefix))
+            .max_by_key(|l| l.prefix.len())
+            .map_or(("other".into(), "unknown".into()), |l| {
+                (l.subset.clone(), l.species.clone())
+            })
+    }
+}
+
+/// Whether `name` matches `pattern`, where `*` matches any run of characters and the
+/// comparison ignores ASCII case.
+#[must_use]
+pub fn matches(pattern: &str, name: &str) -> bool {
+    let (p, n) = (pattern.to_ascii_lowercase(), name.to_ascii_lowercase());
+    let parts: Vec<&str> = p.split('*').collect();
+    if parts.len() == 1 {
+        return p == n;
+    }
+    let (first, last) = (parts[0], parts[parts.len() - 1]);
+    if !n.starts_with(first) || !n[first.len()..].ends_with(last) {
+        return false;
+    }
+    let mut rest = &n[first.len()..n.len() - last.len()];
+    for part in &parts[1..parts.len() - 1] {
+        match rest.find(part) {
+            Some(i) => rest = &rest[i + part.len()..],
+            None => return false,
+        }
+    }
+    true
+}
+
+/// Lower-case hex of bytes.
+#[must_use]
+pub fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn glob_patterns() {
+        assert!(matches("*Footsteps", "Bip01_Footsteps"));
+        assert!(matches("joint_root", "joint_Root"));
+        assert!(matches("a*b*c", "aXXbYYc"));
+        assert!(!matches("a*b*c", "aXXc"));
+        assert!(!matches("*Footsteps", "Footstep"));
+    }
+
+    #[test]
+    fn the_builtin_pipeline_has_the_contract_defaults() {
+        let p = LoadedPipeline::builtin().pipeline;
+        assert_eq!((p.fps, p.window, p.min_frames), (30.0, 240, 16));
+        assert_eq!(p.translation_tolerance, 1e-3);
+        assert_eq!((p.split.rule.as_str(), p.split.test), ("hash", 0.15));
+    }
+}

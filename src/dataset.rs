@@ -9,7 +9,7 @@ use crate::build::BuildError;
 use crate::features::{Theta, rotations_from_theta};
 use crate::motion::Motion;
 use crate::rotation::EulerOrder;
-use crate::shards::{self, ShardError};
+use crate::shards::{self, MotionRow, ShardError, SkeletonRow};
 use crate::skeleton::{Channel, EndSite, Skeleton};
 
 /// The motion shards of a dataset folder, sorted.
@@ -110,6 +110,52 @@ pub fn stats(data: &Path) -> Result<Stats, BuildError> {
     })
 }
 
+/// A clip row and its skeleton row as a motion in diameter units, raw or canonical joint
+/// names, only the root with position channels.
+#[must_use]
+pub fn clip_motion(row: &MotionRow, s: &SkeletonRow, canonical_names: bool) -> Motion {
+    let j = s.parents.len();
+    let vec3 =
+        |v: &[f32], i: usize| DVec3::new(v[3 * i].into(), v[3 * i + 1].into(), v[3 * i + 2].into());
+    let skeleton = Skeleton {
+        names: if canonical_names {
+            s.canonical_names.clone()
+        } else {
+            s.names.clone()
+        },
+        parents: s.parents.iter().map(|&p| usize::try_from(p).ok()).collect(),
+        offsets: (0..j).map(|i| vec3(&s.offsets, i)).collect(),
+        channels: s
+            .rotation_orders
+            .iter()
+            .map(|o| {
+                let order = EulerOrder::ALL
+                    .into_iter()
+                    .find(|e| e.name() == *o)
+                    .unwrap_or(EulerOrder::ZXY);
+                order.axes().map(Channel::rotation).to_vec()
+            })
+            .collect(),
+        end_sites: s
+            .end_site_parents
+            .iter()
+            .enumerate()
+            .map(|(i, &p)| EndSite {
+                parent: p as usize,
+                offset: vec3(&s.end_site_offsets, i),
+            })
+            .collect(),
+    };
+    let theta = Theta {
+        frames: row.frames as usize,
+        joints: j,
+        values: row.theta.clone(),
+        start_position: DVec3::from_array(row.start_position),
+    };
+    let (rotations, roots) = rotations_from_theta(&theta);
+    Motion::from_rotations(skeleton, 1.0 / row.fps, &roots, &rotations)
+}
+
 /// One clip of a dataset as a motion in diameter units (its skeleton's diameter is 1),
 /// raw or canonical joint names, only the root with position channels.
 pub fn export_clip(data: &Path, id: &str, canonical_names: bool) -> Result<Motion, BuildError> {
@@ -125,7 +171,7 @@ pub fn export_clip(data: &Path, id: &str, canonical_names: bool) -> Result<Motio
         let row = shards::read_motions(&path)?.swap_remove(index);
         let skeletons = shards::read_skeletons(&data.join("skeletons.parquet"))?;
         let s = skeletons
-            .into_iter()
+            .iter()
             .find(|s| s.skeleton == row.skeleton)
             .ok_or_else(|| {
                 BuildError::Invalid(format!(
@@ -133,52 +179,7 @@ pub fn export_clip(data: &Path, id: &str, canonical_names: bool) -> Result<Motio
                     row.skeleton
                 ))
             })?;
-        let j = s.parents.len();
-        let vec3 = |v: &[f32], i: usize| {
-            DVec3::new(v[3 * i].into(), v[3 * i + 1].into(), v[3 * i + 2].into())
-        };
-        let skeleton = Skeleton {
-            names: if canonical_names {
-                s.canonical_names
-            } else {
-                s.names
-            },
-            parents: s.parents.iter().map(|&p| usize::try_from(p).ok()).collect(),
-            offsets: (0..j).map(|i| vec3(&s.offsets, i)).collect(),
-            channels: s
-                .rotation_orders
-                .iter()
-                .map(|o| {
-                    let order = EulerOrder::ALL
-                        .into_iter()
-                        .find(|e| e.name() == *o)
-                        .unwrap_or(EulerOrder::ZXY);
-                    order.axes().map(Channel::rotation).to_vec()
-                })
-                .collect(),
-            end_sites: s
-                .end_site_parents
-                .iter()
-                .enumerate()
-                .map(|(i, &p)| EndSite {
-                    parent: p as usize,
-                    offset: vec3(&s.end_site_offsets, i),
-                })
-                .collect(),
-        };
-        let theta = Theta {
-            frames: row.frames as usize,
-            joints: j,
-            values: row.theta,
-            start_position: DVec3::from_array(row.start_position),
-        };
-        let (rotations, roots) = rotations_from_theta(&theta);
-        return Ok(Motion::from_rotations(
-            skeleton,
-            1.0 / row.fps,
-            &roots,
-            &rotations,
-        ));
+        return Ok(clip_motion(&row, s, canonical_names));
     }
     Err(BuildError::Invalid(format!(
         "{}: no clip {id:?} (ids look like bvh/PATH/WITHOUT/EXTENSION#0)",

@@ -248,6 +248,11 @@ fn print_summary(summary: &build::Summary, json: bool) -> Result<()> {
         );
     }
     for (stage, reasons) in &summary.rejects_by_reason {
+        if stage == "dedupe" {
+            let n: usize = reasons.values().sum();
+            println!("  rejected at dedupe: {n} duplicates of earlier clips (see rejects.parquet)");
+            continue;
+        }
         for (reason, n) in reasons {
             println!("  rejected at {stage}: {n} x {reason}");
         }
@@ -316,15 +321,16 @@ fn any_to_json(v: uvu_polars::AnyValue) -> serde_json::Value {
     use uvu_polars::AnyValue as A;
     match v {
         A::Null => serde_json::Value::Null,
-        A::String(s) => s.into(),
-        A::StringOwned(s) => s.as_str().into(),
         A::Float64(x) => x.into(),
         A::Float32(x) => f64::from(x).into(),
         A::Int64(x) => x.into(),
         A::Int32(x) => x.into(),
         A::UInt32(x) => x.into(),
         A::UInt64(x) => x.into(),
-        other => other.to_string().into(),
+        other => other
+            .get_str()
+            .map_or_else(|| other.to_string(), str::to_string)
+            .into(),
     }
 }
 
@@ -342,8 +348,7 @@ fn table_text(df: &uvu_polars::DataFrame) -> String {
             (0..df.height())
                 .map(|i| match c.get(i) {
                     Ok(uvu_polars::AnyValue::Float64(x)) => format!("{x:.3}"),
-                    Ok(uvu_polars::AnyValue::String(s)) => s.to_string(),
-                    Ok(v) => v.to_string(),
+                    Ok(v) => v.get_str().map_or_else(|| v.to_string(), str::to_string),
                     Err(_) => String::new(),
                 })
                 .collect()
@@ -390,8 +395,9 @@ fn passes(explain: Option<&str>) -> Result<()> {
         None => {
             println!("The cleaning passes, in their default order (`uvu passes --explain NAME`):");
             for p in uvu::clean::PASSES.iter() {
-                let first = p.doc().split(". ").next().unwrap_or_default();
-                println!("  {:<12} {first}.", p.name());
+                let first = p.doc().lines().next().unwrap_or_default();
+                let first = first.split(": ").next().unwrap_or(first);
+                println!("  {:<12} {first}", p.name());
             }
             println!("Then: windows (`window`, `min_frames`), too-short clips rejected, dedupe.");
         }

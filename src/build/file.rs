@@ -111,6 +111,7 @@ pub fn process_file(input: &Path, rel: &str, source: &str, pipeline: &Pipeline) 
                     raw_sha256: result.sha256.clone(),
                     passes: clip.passes.clone(),
                     duplicate_of: None,
+                    diameter_raw: c.diameter_raw,
                     content_hash: hex(&h.finalize()[..16]),
                 });
             }

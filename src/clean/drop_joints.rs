@@ -38,7 +38,7 @@ impl Pass for DropJoints {
             if !(named || duplicate) {
                 continue;
             }
-            let has_children = clip.parents.iter().any(|p| *p == Some(j));
+            let has_children = clip.parents.contains(&Some(j));
             let still = clip.rotation_is_constant(j, STILL_DEG);
             if has_children && !still {
                 if named {

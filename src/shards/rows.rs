@@ -26,6 +26,10 @@ pub struct MotionRow {
     pub raw_sha256: String,
     pub passes: Vec<String>,
     pub duplicate_of: Option<String>,
+    /// What the scaling pass divided this clip by, in its raw file's units. Clips of
+    /// files that differ only in scale share one cleaned skeleton (whose row keeps the
+    /// first file's factor), so the factor is kept per clip too.
+    pub diameter_raw: f64,
     /// sha256 (hex, 32 chars) of the skeleton hash, Theta and start position: equal for
     /// identical clips (the dedupe key).
     pub content_hash: String,
@@ -142,6 +146,10 @@ pub fn write_motions(path: &Path, rows: &[MotionRow]) -> Result<(), ShardError> 
                 rows.iter()
                     .map(|r| r.duplicate_of.clone())
                     .collect::<Vec<_>>(),
+            ),
+            Column::new(
+                "diameter_raw".into(),
+                rows.iter().map(|r| r.diameter_raw).collect::<Vec<_>>(),
             ),
             strings("content_hash", rows.iter().map(|r| &r.content_hash)),
         ],
@@ -324,6 +332,7 @@ pub fn read_motions(path: &Path) -> Result<Vec<MotionRow>, ShardError> {
         r.string_lists("texts")?,
         r.strings("raw_path")?,
     );
+    let diameter = r.f64s("diameter_raw")?;
     let (raw_start, sha, passes, dup, content) = (
         r.i64s("raw_start_frame")?,
         r.strings("raw_sha256")?,
@@ -355,6 +364,7 @@ pub fn read_motions(path: &Path) -> Result<Vec<MotionRow>, ShardError> {
             raw_sha256: sha[i].clone(),
             passes: passes.next().unwrap_or_default(),
             duplicate_of: dup[i].clone(),
+            diameter_raw: diameter[i],
             content_hash: content[i].clone(),
         });
     }

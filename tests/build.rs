@@ -1,0 +1,318 @@
+//! `uvu build` on the whole development corpus, and the acceptance checks of the build
+//! issue: every input accounted for, only the root translates, constant bones, diameter 1,
+//! and exported frames equal to the raw frames in world space.
+
+mod common;
+
+use std::collections::{BTreeSet, HashMap};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+
+use glam::DVec3;
+use rayon::prelude::*;
+use uvu::build::{self, BuildOptions, NoProgress};
+use uvu::dataset::clip_motion;
+use uvu::ingest::bvh;
+use uvu::motion::nominal_fps;
+use uvu::pipeline::LoadedPipeline;
+use uvu::shards;
+
+fn pipeline() -> LoadedPipeline {
+    LoadedPipeline::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/dev.toml")).unwrap()
+}
+
+/// One build of ../shared/data shared by the tests of this file.
+fn dev_build() -> Option<&'static (tempfile::TempDir, build::Summary)> {
+    static BUILT: OnceLock<Option<(tempfile::TempDir, build::Summary)>> = OnceLock::new();
+    BUILT
+        .get_or_init(|| {
+            let input = common::data_dir()?;
+            let out = tempfile::tempdir().unwrap();
+            let opts = BuildOptions {
+                source: "bvh".into(),
+                input,
+                out: out.path().to_path_buf(),
+                pipeline: pipeline(),
+                shard: None,
+                chunk_files: 256,
+            };
+            let summary = build::build(&opts, &NoProgress).unwrap();
+            Some((out, summary))
+        })
+        .as_ref()
+}
+
+fn motions(dir: &Path) -> Vec<shards::MotionRow> {
+    uvu::dataset::motion_shards(dir)
+        .unwrap()
+        .iter()
+        .flat_map(|p| shards::read_motions(p).unwrap())
+        .collect()
+}
+
+#[test]
+fn every_input_is_accounted_for() {
+    let Some((dir, summary)) = dev_build() else {
+        return;
+    };
+    let inputs: BTreeSet<String> = build::discover(&common::data_dir().unwrap())
+        .unwrap()
+        .into_iter()
+        .collect();
+    assert_eq!(summary.inputs, inputs.len());
+    let rejects = shards::read_rejects(&dir.path().join("rejects.parquet")).unwrap();
+    let mut seen: BTreeSet<String> = motions(dir.path())
+        .into_iter()
+        .map(|m| m.raw_path)
+        .collect();
+    for r in &rejects {
+        assert!(!r.reason.is_empty() && !r.stage.is_empty(), "{r:?}");
+        seen.insert(r.raw_path.clone());
+    }
+    let lost: Vec<&String> = inputs.difference(&seen).collect();
+    assert!(lost.is_empty(), "unaccounted inputs: {lost:?}");
+    assert!(summary.clips > 700, "{summary:?}");
+}
+
+#[test]
+fn clips_translate_at_the_root_only_with_constant_bones_and_diameter_one() {
+    let Some((dir, _)) = dev_build() else { return };
+    let skeletons: HashMap<String, shards::SkeletonRow> =
+        shards::read_skeletons(&dir.path().join("skeletons.parquet"))
+            .unwrap()
+            .into_iter()
+            .map(|s| (s.skeleton.clone(), s))
+            .collect();
+    for s in skeletons.values() {
+        let m = clip_motion(&dummy_row(s), s, false);
+        assert!(
+            (m.skeleton.diameter() - 1.0).abs() < 1e-5,
+            "{}: {}",
+            s.skeleton,
+            m.skeleton.diameter()
+        );
+    }
+    let rows = motions(dir.path());
+    rows.par_iter().for_each(|row| {
+        let m = clip_motion(row, &skeletons[&row.skeleton], false);
+        assert!(m.translating_joints().is_empty(), "{}", row.id);
+        let (_, pos) = m.world();
+        let n = m.skeleton.len();
+        for j in 1..n {
+            let p = m.skeleton.parents[j].unwrap();
+            let first = pos[j].distance(pos[p]);
+            for t in 1..m.frames {
+                let len = pos[t * n + j].distance(pos[t * n + p]);
+                assert!(
+                    (len - first).abs() < 1e-5,
+                    "{}: bone {j} {first} -> {len}",
+                    row.id
+                );
+            }
+        }
+    });
+}
+
+fn dummy_row(s: &shards::SkeletonRow) -> shards::MotionRow {
+    let j = s.parents.len();
+    let mut theta = vec![0f32; j * 9];
+    for k in 0..j {
+        theta[k * 9 + 3] = 1.0;
+        theta[k * 9 + 7] = 1.0;
+    }
+    shards::MotionRow {
+        id: String::new(),
+        source: String::new(),
+        subset: String::new(),
+        species: String::new(),
+        split: String::new(),
+        skeleton: s.skeleton.clone(),
+        fps: 30.0,
+        frames: 1,
+        joints: j as i64,
+        theta,
+        start_position: [0.0; 3],
+        texts: Vec::new(),
+        raw_path: String::new(),
+        raw_start_frame: 0,
+        raw_sha256: String::new(),
+        passes: Vec::new(),
+        duplicate_of: None,
+        diameter_raw: 1.0,
+        content_hash: String::new(),
+    }
+}
+
+#[test]
+fn exported_frames_equal_the_raw_frames_in_world_space() {
+    let Some((dir, _)) = dev_build() else { return };
+    let data = common::data_dir().unwrap();
+    let skeletons: HashMap<String, shards::SkeletonRow> =
+        shards::read_skeletons(&dir.path().join("skeletons.parquet"))
+            .unwrap()
+            .into_iter()
+            .map(|s| (s.skeleton.clone(), s))
+            .collect();
+    let tolerance = pipeline().pipeline.translation_tolerance;
+    let rows = motions(dir.path());
+    let checked: Vec<(bool, f64)> = rows
+        .par_iter()
+        .filter_map(|row| {
+            let raw = bvh::read_file(&data.join(&row.raw_path)).unwrap().motion;
+            let m = (nominal_fps(raw.fps()) / row.fps).round() as usize;
+            if (nominal_fps(raw.fps()) - m as f64 * row.fps).abs() > 1e-9 {
+                return None; // interpolated: no raw frame to compare with
+            }
+            let s = &skeletons[&row.skeleton];
+            let clip = clip_motion(row, s, false);
+            let raw_index: HashMap<&str, usize> = raw
+                .skeleton
+                .names
+                .iter()
+                .enumerate()
+                .map(|(i, n)| (n.as_str(), i))
+                .collect();
+            let kept: Vec<usize> = clip
+                .skeleton
+                .names
+                .iter()
+                .map(|n| raw_index[n.as_str()])
+                .collect();
+            let (_, raw_pos) = raw.world();
+            let (_, pos) = clip.world();
+            let (rn, n) = (raw.skeleton.len(), clip.skeleton.len());
+            let folded = !raw.translating_joints().is_empty();
+            let limit = if folded { tolerance } else { 1e-4 };
+            let raw_frames: Vec<usize> = (0..clip.frames)
+                .map(|k| row.raw_start_frame as usize + k * m)
+                .collect();
+            let mean = |points: Vec<DVec3>| {
+                let c = points.iter().fold(DVec3::ZERO, |a, b| a + *b) / points.len() as f64;
+                points.into_iter().map(move |p| p - c).collect::<Vec<_>>()
+            };
+            let ours = mean(
+                (0..clip.frames)
+                    .flat_map(|k| (0..n).map(move |j| (k, j)))
+                    .map(|(k, j)| pos[k * n + j])
+                    .collect(),
+            );
+            let theirs = mean(
+                raw_frames
+                    .iter()
+                    .flat_map(|&t| kept.iter().map(move |&j| (t, j)))
+                    .map(|(t, j)| raw_pos[t * rn + j] / row.diameter_raw)
+                    .collect(),
+            );
+            let err = ours
+                .iter()
+                .zip(&theirs)
+                .map(|(a, b)| a.distance(*b))
+                .fold(0.0, f64::max);
+            assert!(
+                err < limit,
+                "{}: max world error {err:e} (limit {limit:e})",
+                row.id
+            );
+            Some((folded, err))
+        })
+        .collect();
+    for folded in [false, true] {
+        let errs: Vec<f64> = checked
+            .iter()
+            .filter(|c| c.0 == folded)
+            .map(|c| c.1)
+            .collect();
+        let max = errs.iter().copied().fold(0.0, f64::max);
+        eprintln!(
+            "folded translations {folded}: {} clips, max world error {max:e}",
+            errs.len()
+        );
+    }
+    assert!(checked.len() > 600, "only {} clips compared", checked.len());
+}
+
+fn build_into(out: &Path, shard: Option<(usize, usize)>, chunk_files: usize) -> build::Summary {
+    let opts = BuildOptions {
+        source: "bvh".into(),
+        input: common::data_dir().unwrap().join("human/cmu"),
+        out: out.to_path_buf(),
+        pipeline: pipeline(),
+        shard,
+        chunk_files,
+    };
+    build::build(&opts, &NoProgress).unwrap()
+}
+
+/// The dataset files of a folder (not the .chunks working area) and their bytes.
+fn dataset_bytes(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut out: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.is_file())
+        .filter(|p| p.file_name().unwrap() != "build.json")
+        .map(|p| {
+            (
+                p.file_name().unwrap().to_string_lossy().into_owned(),
+                std::fs::read(&p).unwrap(),
+            )
+        })
+        .collect();
+    out.sort();
+    out
+}
+
+#[test]
+fn builds_are_deterministic_and_shards_merge_to_the_same_dataset() {
+    if common::data_dir().is_none() {
+        return;
+    }
+    let a = tempfile::tempdir().unwrap();
+    let b = tempfile::tempdir().unwrap();
+    build_into(a.path(), None, 16);
+    build_into(b.path(), None, 16);
+    assert_eq!(dataset_bytes(a.path()), dataset_bytes(b.path()));
+    // Four workers, then one merge.
+    let workers: Vec<tempfile::TempDir> = (0..4).map(|_| tempfile::tempdir().unwrap()).collect();
+    for (i, w) in workers.iter().enumerate() {
+        build_into(w.path(), Some((i, 4)), 16);
+    }
+    let merged = tempfile::tempdir().unwrap();
+    let data: Vec<PathBuf> = workers.iter().map(|w| w.path().to_path_buf()).collect();
+    build::merge(&data, merged.path(), &NoProgress).unwrap();
+    assert_eq!(dataset_bytes(a.path()), dataset_bytes(merged.path()));
+    // A merge with a worker missing names the missing chunks.
+    let err = build::merge(&data[..3], merged.path(), &NoProgress).unwrap_err();
+    assert!(err.to_string().contains("missing"), "{err}");
+}
+
+#[test]
+fn a_killed_build_resumes_to_the_same_shards() {
+    if common::data_dir().is_none() {
+        return;
+    }
+    let clean = tempfile::tempdir().unwrap();
+    build_into(clean.path(), None, 8);
+    let killed = tempfile::tempdir().unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_uvu"))
+        .args(["build", "--source", "bvh", "--chunk-files", "8", "--input"])
+        .arg(common::data_dir().unwrap().join("human/cmu"))
+        .arg("--out")
+        .arg(killed.path())
+        .arg("--pipeline")
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/dev.toml"))
+        .spawn()
+        .unwrap();
+    // Kill it once at least one chunk is done (or it finished).
+    let started = std::time::Instant::now();
+    while !killed.path().join(".chunks/chunk-00000/done.json").exists()
+        && started.elapsed().as_secs() < 60
+    {
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+    let summary = build_into(killed.path(), None, 8);
+    assert!(summary.resumed_inputs > 0 || summary.inputs > 0);
+    assert_eq!(dataset_bytes(clean.path()), dataset_bytes(killed.path()));
+}

@@ -67,9 +67,11 @@ fn uvu_side(files: &[PathBuf], repeat: u32) -> serde_json::Value {
             }
         }
     }
-    let (mut fk_joint_frames, mut fk) = (0u64, Duration::ZERO);
+    let (mut fk_joint_frames, mut fk, mut fk_euler) = (0u64, Duration::ZERO, Duration::ZERO);
     for m in &motions {
+        let start = Instant::now();
         let (rot, trans) = (m.local_rotations(), m.local_translations());
+        fk_euler += start.elapsed();
         let mut world_rot = vec![DQuat::IDENTITY; rot.len()];
         let mut world_pos = vec![DVec3::ZERO; rot.len()];
         let start = Instant::now();
@@ -83,6 +85,7 @@ fn uvu_side(files: &[PathBuf], repeat: u32) -> serde_json::Value {
             );
         }
         fk += start.elapsed();
+        fk_euler += start.elapsed() / repeat;
         std::hint::black_box(&world_pos);
         fk_joint_frames += rot.len() as u64;
     }
@@ -91,6 +94,9 @@ fn uvu_side(files: &[PathBuf], repeat: u32) -> serde_json::Value {
         "seconds": parse.as_secs_f64() / f64::from(repeat),
         "fk_joint_frames": fk_joint_frames,
         "fk_seconds": fk.as_secs_f64() / f64::from(repeat),
+        // FK including the Euler -> quaternion conversion of the channels, as the Python
+        // peers' FK timings include it.
+        "fk_with_euler_seconds": fk_euler.as_secs_f64(),
     })
 }
 
@@ -125,7 +131,10 @@ fn bvh_anim_side(files: &[PathBuf], repeat: u32) -> serde_json::Value {
                 let parsed = std::panic::catch_unwind(|| bvh_anim::from_bytes(&b));
                 (len, parsed)
             });
-            parse += start.elapsed();
+            // Only files that parse count, as only their bytes do.
+            if matches!(result, Ok((_, Ok(Ok(_))))) {
+                parse += start.elapsed();
+            }
             if r > 0 {
                 continue;
             }

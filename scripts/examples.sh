@@ -1,16 +1,22 @@
 #!/usr/bin/env bash
-# The main job on the bundled samples: describe each file and convert it back to BVH,
-# writing into out/examples/. (Until `uvu build` lands, this is `uvu info` + `uvu convert`.)
+# The main job on the bundled samples (samples/, CMU and Tencent Labrador): build a
+# dataset from them, print its tables, export a cleaned clip back to BVH, and describe and
+# convert each raw file. Everything goes to out/examples/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-cargo build --locked --release --quiet
+cargo build --locked --quiet
+uvu=./target/debug/uvu
 out=out/examples
-mkdir -p "$out"
+rm -rf "$out"
+mkdir -p "$out/raw"
+$uvu build --source bvh --input samples --out "$out/dataset"
+$uvu stats --data "$out/dataset"
+$uvu export --data "$out/dataset" --clip "bvh/cmu_02_01_walk#0" -o "$out/cmu_02_01_walk_clean.bvh"
+$uvu info "$out/cmu_02_01_walk_clean.bvh"
 for f in samples/*.bvh; do
     name=$(basename "$f" .bvh)
-    ./target/release/uvu info "$f"
-    ./target/release/uvu info "$f" --json > "$out/$name.json"
-    ./target/release/uvu convert "$f" -o "$out/$name.bvh"
+    $uvu info "$f" --json > "$out/raw/$name.json"
+    $uvu convert "$f" -o "$out/raw/$name.bvh"
 done
-echo "wrote $(ls "$out" | wc -l) files to $out/"
+echo "wrote the dataset to $out/dataset and the files to $out/"

@@ -1,0 +1,291 @@
+//! Each pass on synthetic skeletons that exercise its edge cases, and on real files: its
+//! report, and world positions kept (up to the scale of `scale`).
+
+mod common;
+
+use uvu::clean::{self, Clip, window};
+use uvu::ingest::bvh;
+use uvu::pipeline::LoadedPipeline;
+
+/// Root -> A -> B (leaf), root -> Helper (leaf); every joint rotates over 6 frames.
+fn text(a_channels: &str, a_row: &str, frames: usize, frame_time: f64) -> String {
+    let mut s = format!(
+        "HIERARCHY\nROOT joint_Root\n{{\n OFFSET 0 0 0\n CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n JOINT Hips\n {{\n  OFFSET 0 10 0\n  CHANNELS {a_channels}\n  JOINT Spine\n  {{\n   OFFSET 0 4 0\n   CHANNELS 3 Zrotation Xrotation Yrotation\n   End Site\n   {{\n    OFFSET 0 3 0\n   }}\n  }}\n  JOINT LeftUpLeg\n  {{\n   OFFSET 2 -1 0\n   CHANNELS 3 Zrotation Xrotation Yrotation\n   End Site\n   {{\n    OFFSET 0 -5 0\n   }}\n  }}\n }}\n JOINT Helper_Footsteps\n {{\n  OFFSET 0 0 0\n  CHANNELS 3 Zrotation Xrotation Yrotation\n  End Site\n  {{\n   OFFSET 1 0 0\n  }}\n }}\n}}\nMOTION\nFrames: {frames}\nFrame Time: {frame_time}\n"
+    );
+    for t in 0..frames {
+        let t = t as f64;
+        s += &format!(
+            "{t} 0 {} {} 0 0 {a_row} {} 1 2 3 {} 5 {t} 0 0\n",
+            -t,
+            2.0 * t,
+            3.0 * t,
+            -t
+        );
+    }
+    s
+}
+
+fn clip_of(text: &str) -> Clip {
+    Clip::from_motion(&bvh::read(text.as_bytes()).unwrap().motion)
+}
+
+fn pipeline() -> uvu::pipeline::Pipeline {
+    LoadedPipeline::builtin().pipeline
+}
+
+fn run(name: &str, clip: &mut Clip) -> Result<clean::PassReport, clean::Rejected> {
+    clean::pass(name).unwrap().run(clip, &pipeline())
+}
+
+/// The largest distance between the world positions of joints kept by `after`, matched by
+/// raw name, with `after`'s lengths multiplied by `scale`.
+fn world_error(before: &Clip, after: &Clip, scale: f64) -> f64 {
+    let (wb, wa) = (before.world_positions(), after.world_positions());
+    let (nb, na) = (before.joints(), after.joints());
+    let mut err: f64 = 0.0;
+    for (j, name) in after.names.iter().enumerate() {
+        let k = before.names.iter().position(|n| n == name).unwrap();
+        for t in 0..after.frames {
+            err = err.max((wa[t * na + j] * scale).distance(wb[t * nb + k]));
+        }
+    }
+    err
+}
+
+#[test]
+fn drop_joints_removes_helpers_and_keeps_the_world() {
+    let before = clip_of(&text(
+        "3 Zrotation Xrotation Yrotation",
+        "4 5 6",
+        6,
+        1.0 / 30.0,
+    ));
+    let mut c = before.clone();
+    let report = run("drop_joints", &mut c).unwrap();
+    assert_eq!(report.notes, ["dropped \"Helper_Footsteps\""]);
+    assert_eq!(c.names, ["joint_Root", "Hips", "Spine", "LeftUpLeg"]);
+    // The dropped leaf is an End Site of its parent now.
+    assert!(c.end_sites.iter().any(|e| e.parent == 0));
+    assert!(world_error(&before, &c, 1.0) < 1e-12);
+}
+
+#[test]
+fn root_fix_folds_a_dummy_root_into_its_one_child() {
+    let mut c = clip_of(&text(
+        "3 Zrotation Xrotation Yrotation",
+        "4 5 6",
+        6,
+        1.0 / 30.0,
+    ));
+    run("drop_joints", &mut c).unwrap();
+    let before = c.clone();
+    let report = run("root_fix", &mut c).unwrap();
+    assert_eq!(
+        report.notes,
+        ["folded the dummy root \"joint_Root\" into \"Hips\""]
+    );
+    assert_eq!(c.names[0], "Hips");
+    assert_eq!(c.parents[0], None);
+    assert!(c.moving[0]);
+    assert!(world_error(&before, &c, 1.0) < 1e-12);
+    // Not a dummy (and not a pelvis): kept, with a note.
+    let mut arm = c.clone();
+    arm.names[0] = "Shoulder".into();
+    let report = run("root_fix", &mut arm).unwrap();
+    assert_eq!(
+        report.notes,
+        ["the root \"Shoulder\" is not a pelvis; kept"]
+    );
+}
+
+#[test]
+fn translation_folds_small_variation_and_rejects_large() {
+    // Hips has position channels equal to its offset, give or take 1e-5 of the diameter.
+    let small = text(
+        "6 Xposition Yposition Zposition Zrotation Xrotation Yrotation",
+        "0.00001 10 0 4 5 6",
+        6,
+        1.0 / 30.0,
+    );
+    let mut c = clip_of(&small);
+    run("drop_joints", &mut c).unwrap();
+    let report = run("translation", &mut c).unwrap();
+    assert!(
+        report.notes[0].contains("became constant offsets"),
+        "{report:?}"
+    );
+    assert!(c.moving.iter().skip(1).all(|m| !m));
+    // Hips moving 1 unit per frame, but under a dummy root with one child: it carries the
+    // body, so the dummy is folded into it.
+    let carried = text(
+        "6 Xposition Yposition Zposition Zrotation Xrotation Yrotation",
+        "{t} 10 0 4 5 6",
+        6,
+        1.0 / 30.0,
+    );
+    let rows: Vec<String> = carried
+        .lines()
+        .enumerate()
+        .map(|(i, l)| l.replace("{t}", &(i % 7).to_string()))
+        .collect();
+    let mut c = clip_of(&(rows.join("\n") + "\n"));
+    run("drop_joints", &mut c).unwrap();
+    let before = c.clone();
+    let report = run("translation", &mut c).unwrap();
+    assert!(report.notes[0].contains("carries the body"), "{report:?}");
+    assert_eq!(c.names[0], "Hips");
+    assert!(world_error(&before, &c, 1.0) < 1e-12);
+    // A leg that slides: rejected, with the share of the diameter.
+    let mut c = clip_of(&text(
+        "3 Zrotation Xrotation Yrotation",
+        "4 5 6",
+        6,
+        1.0 / 30.0,
+    ));
+    run("drop_joints", &mut c).unwrap();
+    let n = c.joints();
+    c.moving[3] = true;
+    for t in 0..c.frames {
+        c.translations[t * n + 3].x += t as f64;
+    }
+    let err = run("translation", &mut c).unwrap_err();
+    assert_eq!(
+        err.0,
+        "joint \"LeftUpLeg\" translates by 17.86% of the diameter"
+    );
+}
+
+#[test]
+fn bone_length_rejects_a_bone_across_the_body() {
+    let mut c = clip_of(&text(
+        "3 Zrotation Xrotation Yrotation",
+        "4 5 6",
+        6,
+        1.0 / 30.0,
+    ));
+    run("drop_joints", &mut c).unwrap();
+    run("root_fix", &mut c).unwrap();
+    // Hips -> Spine (4), Hips -> LeftUpLeg (2.24): one bone is the whole diameter.
+    let err = run("bone_length", &mut c).unwrap_err();
+    assert_eq!(err.0, "bone \"Spine\" is 100% of the diameter (limit 60%)");
+    let mut lenient = pipeline();
+    lenient.max_bone = 1.0;
+    assert!(
+        clean::pass("bone_length")
+            .unwrap()
+            .run(&mut c, &lenient)
+            .is_ok()
+    );
+}
+
+#[test]
+fn scale_makes_the_diameter_one() {
+    let mut c = clip_of(&text(
+        "3 Zrotation Xrotation Yrotation",
+        "4 5 6",
+        6,
+        1.0 / 30.0,
+    ));
+    let before = c.clone();
+    run("scale", &mut c).unwrap();
+    assert!((c.diameter() - 1.0).abs() < 1e-12);
+    assert_eq!(c.diameter_raw, before.diameter());
+    assert!(world_error(&before, &c, c.diameter_raw) < 1e-9);
+    let mut flat = c.clone();
+    flat.offsets.iter_mut().for_each(|o| *o = glam::DVec3::ZERO);
+    assert!(run("scale", &mut flat).unwrap_err().0.contains("no extent"));
+}
+
+#[test]
+fn resample_takes_every_mth_frame_or_interpolates() {
+    let mut c = clip_of(&text(
+        "3 Zrotation Xrotation Yrotation",
+        "4 5 6",
+        13,
+        1.0 / 120.0,
+    ));
+    let before = c.clone();
+    run("resample", &mut c).unwrap();
+    assert_eq!((c.frames, c.raw_step, c.fps()), (4, 4.0, 30.0));
+    let n = c.joints();
+    assert_eq!(c.translations[2 * n], before.translations[8 * n]);
+    // 25 fps -> 30 fps: interpolated over the same span (12 raw frames = 0.48 s).
+    let mut c = clip_of(&text(
+        "3 Zrotation Xrotation Yrotation",
+        "4 5 6",
+        13,
+        1.0 / 25.0,
+    ));
+    let report = run("resample", &mut c).unwrap();
+    assert!(report.notes[0].contains("interpolated"));
+    assert_eq!(c.frames, 15);
+    // 30 fps stays.
+    let mut c = clip_of(&text(
+        "3 Zrotation Xrotation Yrotation",
+        "4 5 6",
+        5,
+        0.0333333,
+    ));
+    assert!(!run("resample", &mut c).unwrap().changed);
+    assert_eq!(c.frames, 5);
+}
+
+#[test]
+fn windows_cut_without_overlap_and_short_clips_are_rejected() {
+    let c = clip_of(&text(
+        "3 Zrotation Xrotation Yrotation",
+        "4 5 6",
+        490,
+        1.0 / 30.0,
+    ));
+    let (windows, dropped) = window::cut(&c, 240, 16).unwrap();
+    assert_eq!(
+        windows.iter().map(|w| w.frames).collect::<Vec<_>>(),
+        [240, 240]
+    );
+    assert_eq!(windows[1].raw_start_frame, 240);
+    assert_eq!(dropped, 10);
+    let short = clip_of(&text(
+        "3 Zrotation Xrotation Yrotation",
+        "4 5 6",
+        10,
+        1.0 / 30.0,
+    ));
+    assert_eq!(
+        window::cut(&short, 240, 16).unwrap_err().0,
+        "too short: 10 frames"
+    );
+}
+
+#[test]
+fn the_labrador_sample_through_every_pass() {
+    let path = common::sample("labrador_walkrun_007_first120.bvh");
+    let m = bvh::read_file(&path).unwrap().motion;
+    let mut c = Clip::from_motion(&m);
+    let before = c.clone();
+    let reports = clean::run(&mut c, &pipeline()).unwrap();
+    let text: Vec<String> = reports
+        .iter()
+        .map(|(name, r)| format!("{name}: changed={} {}", r.changed, r.notes.join("; ")))
+        .collect();
+    insta::assert_snapshot!(text.join("\n"));
+    assert_eq!(c.names[0], "b_Hips");
+    assert_eq!((c.frames, c.fps()), (30, 30.0));
+    // Positions at the kept raw frames (every 4th) are unchanged up to the scale.
+    let mut at_raw = before.clone();
+    let n = before.joints();
+    let keep: Vec<usize> = (0..before.frames).step_by(4).collect();
+    at_raw.rotations = keep
+        .iter()
+        .flat_map(|&t| before.rotations[t * n..(t + 1) * n].to_vec())
+        .collect();
+    at_raw.translations = keep
+        .iter()
+        .flat_map(|&t| before.translations[t * n..(t + 1) * n].to_vec())
+        .collect();
+    at_raw.frames = keep.len();
+    // Every joint has position channels here: folded to their means, within the
+    // translation tolerance of the diameter.
+    let err = world_error(&at_raw, &c, c.diameter_raw) / c.diameter_raw;
+    assert!(err < pipeline().translation_tolerance, "{err:e}");
+}

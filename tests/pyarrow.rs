@@ -1,0 +1,67 @@
+//! The shards read back with pyarrow alone (tests/read_shards.py): no UvU code on the
+//! reading side. Python with pyarrow comes from the project's venv (`.venv`, made by
+//! .ci/run) or `UVU_PYTHON`.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn python() -> Option<PathBuf> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let candidate = std::env::var_os("UVU_PYTHON")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| root.join(".venv/bin/python"));
+    let ok = Command::new(&candidate)
+        .args(["-c", "import pyarrow"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if ok {
+        Some(candidate)
+    } else {
+        eprintln!(
+            "SKIPPED: no Python with pyarrow at {} (run .ci/run once)",
+            candidate.display()
+        );
+        None
+    }
+}
+
+#[test]
+fn pyarrow_reads_the_shards() {
+    let Some(data) = common::data_dir() else {
+        return;
+    };
+    let Some(python) = python() else {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI must have pyarrow (.ci/run installs it)"
+        );
+        return;
+    };
+    let out = tempfile::tempdir().unwrap();
+    let built = Command::new(env!("CARGO_BIN_EXE_uvu"))
+        .args(["build", "--source", "bvh", "--input"])
+        .arg(data.join("nonhuman"))
+        .arg("--out")
+        .arg(out.path())
+        .output()
+        .unwrap();
+    assert!(
+        built.status.success(),
+        "{}",
+        String::from_utf8_lossy(&built.stderr)
+    );
+    let read = Command::new(python)
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/read_shards.py"))
+        .arg(out.path())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&read.stdout);
+    assert!(
+        read.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&read.stderr)
+    );
+    assert!(stdout.contains("pyarrow read"), "{stdout}");
+}

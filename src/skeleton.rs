@@ -179,14 +179,21 @@ impl Skeleton {
     /// offset lengths of the non-root joints on it (end sites not counted).
     #[must_use]
     pub fn diameter(&self) -> f64 {
-        let mut depth = vec![0.0; self.len()];
-        for j in 0..self.len() {
-            if let Some(p) = self.parents[j] {
-                depth[j] = depth[p] + self.offsets[j].length();
-            }
-        }
-        depth.into_iter().fold(0.0, f64::max)
+        diameter(&self.parents, &self.offsets)
     }
+}
+
+/// The longest root-to-leaf path over joints, summing the offset lengths of the non-root
+/// joints on it (parents precede children; end sites are not joints).
+#[must_use]
+pub fn diameter(parents: &[Option<usize>], offsets: &[DVec3]) -> f64 {
+    let mut depth = vec![0.0; parents.len()];
+    for j in 0..parents.len() {
+        if let Some(p) = parents[j] {
+            depth[j] = depth[p] + offsets[j].length();
+        }
+    }
+    depth.into_iter().fold(0.0, f64::max)
 }
 
 #[cfg(test)]

@@ -95,13 +95,7 @@ impl Clip {
     /// of the non-root joints on it.
     #[must_use]
     pub fn diameter(&self) -> f64 {
-        let mut depth = vec![0.0; self.joints()];
-        for j in 0..self.joints() {
-            if let Some(p) = self.parents[j] {
-                depth[j] = depth[p] + self.offsets[j].length();
-            }
-        }
-        depth.into_iter().fold(0.0, f64::max)
+        crate::skeleton::diameter(&self.parents, &self.offsets)
     }
 
     /// World positions of every joint, `frames * joints`.

@@ -32,17 +32,7 @@ fn fast(token: &[u8]) -> Option<f64> {
 /// the number; the caller checks that a delimiter follows.
 #[inline(always)]
 pub fn fast_prefix(src: &[u8], mut i: usize) -> Option<(f64, usize)> {
-    let negative = match src.get(i) {
-        Some(b'-') => {
-            i += 1;
-            true
-        }
-        Some(b'+') => {
-            i += 1;
-            false
-        }
-        _ => false,
-    };
+    let negative = sign(src, &mut i);
     let mut mantissa: u64 = 0;
     let start = i;
     while i < src.len() && src[i].is_ascii_digit() {
@@ -70,17 +60,7 @@ pub fn fast_prefix(src: &[u8], mut i: usize) -> Option<(f64, usize)> {
     }
     if matches!(src.get(i), Some(b'e' | b'E')) {
         i += 1;
-        let negative_exp = match src.get(i) {
-            Some(b'-') => {
-                i += 1;
-                true
-            }
-            Some(b'+') => {
-                i += 1;
-                false
-            }
-            _ => false,
-        };
+        let negative_exp = sign(src, &mut i);
         let start = i;
         let mut e: i32 = 0;
         while let Some(d) = src.get(i).map(|b| b.wrapping_sub(b'0')).filter(|d| *d < 10) {
@@ -106,6 +86,22 @@ pub fn fast_prefix(src: &[u8], mut i: usize) -> Option<(f64, usize)> {
         _ => return None,
     };
     Some((if negative { -v } else { v }, i))
+}
+
+/// Skips an optional `+` or `-` at `src[*i]`; whether it was `-`.
+#[inline(always)]
+fn sign(src: &[u8], i: &mut usize) -> bool {
+    match src.get(*i) {
+        Some(b'-') => {
+            *i += 1;
+            true
+        }
+        Some(b'+') => {
+            *i += 1;
+            false
+        }
+        _ => false,
+    }
 }
 
 #[cfg(test)]

@@ -38,13 +38,16 @@ fn run(name: &str, clip: &mut Clip) -> Result<clean::PassReport, clean::Rejected
 }
 
 /// The largest distance between the world positions of joints kept by `after`, matched by
-/// raw name, with `after`'s lengths multiplied by `scale`.
+/// raw name (joints `after` added, such as pivots, are skipped), with `after`'s lengths
+/// multiplied by `scale`.
 fn world_error(before: &Clip, after: &Clip, scale: f64) -> f64 {
     let (wb, wa) = (before.world_positions(), after.world_positions());
     let (nb, na) = (before.joints(), after.joints());
     let mut err: f64 = 0.0;
     for (j, name) in after.names.iter().enumerate() {
-        let k = before.names.iter().position(|n| n == name).unwrap();
+        let Some(k) = before.names.iter().position(|n| n == name) else {
+            continue;
+        };
         for t in 0..after.frames {
             err = err.max((wa[t * na + j] * scale).distance(wb[t * nb + k]));
         }
@@ -94,8 +97,35 @@ fn root_fix_folds_a_dummy_root_into_its_one_child() {
     let report = run("root_fix", &mut arm).unwrap();
     assert_eq!(
         report.notes,
-        ["the root \"Shoulder\" is not a pelvis; kept"]
+        ["the root \"Shoulder\" is not a pelvis and there is none; kept"]
     );
+}
+
+#[test]
+fn root_fix_moves_a_chest_root_to_the_pelvis() {
+    let mut text = String::from(
+        "HIERARCHY\nROOT Chest\n{\n OFFSET 0 0 0\n CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n JOINT Hips\n {\n  OFFSET 0 -5 0\n  CHANNELS 3 Zrotation Xrotation Yrotation\n  JOINT LeftUpLeg\n  {\n   OFFSET 2 -1 0\n   CHANNELS 3 Zrotation Xrotation Yrotation\n   End Site\n   {\n    OFFSET 0 -5 0\n   }\n  }\n }\n JOINT Head\n {\n  OFFSET 0 4 0\n  CHANNELS 3 Zrotation Xrotation Yrotation\n  End Site\n  {\n   OFFSET 0 2 0\n  }\n }\n}\nMOTION\nFrames: 8\nFrame Time: 0.0333333\n",
+    );
+    for t in 0..8 {
+        let t = t as f64;
+        text += &format!(
+            "{t} 90 0 {} 3 0 {} {} 7 -20 {t} 0 5 {t} 1\n",
+            5.0 * t,
+            10.0 * t,
+            -t
+        );
+    }
+    let mut c = clip_of(&text);
+    let before = c.clone();
+    let report = run("root_fix", &mut c).unwrap();
+    assert_eq!(
+        report.notes,
+        ["moved the root from \"Chest\" to the pelvis \"Hips\" (1 pivot joint(s) added)"]
+    );
+    assert_eq!(c.names[0], "Hips");
+    assert!(world_error(&before, &c, 1.0) < 1e-9);
+    // Afterwards the clip goes through the rest of the pipeline like any other.
+    assert!(clean::run(&mut c, &pipeline()).is_ok());
 }
 
 #[test]

@@ -192,3 +192,53 @@ pub fn split_of(rel: &str, subset: &str, species: &str, pipeline: &Pipeline) -> 
         "train".into()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::pipeline::{Label, LoadedPipeline};
+
+    #[test]
+    fn hash_splits_are_about_85_15_and_stable() {
+        let p = LoadedPipeline::builtin().pipeline;
+        let splits: Vec<String> = (0..2000)
+            .map(|i| split_of(&format!("dir/file{i}.bvh"), "human", "human", &p))
+            .collect();
+        let test = splits.iter().filter(|s| *s == "test").count();
+        assert!((240..360).contains(&test), "{test} of 2000 in test");
+        assert_eq!(split_of("dir/file7.bvh", "human", "human", &p), splits[7]);
+    }
+
+    #[test]
+    fn the_species_rule_puts_one_species_of_every_subset_in_test() {
+        let mut p = LoadedPipeline::builtin().pipeline;
+        p.split.rule = "species".into();
+        p.labels = ["dog", "cat", "horse", "eagle", "crow"]
+            .iter()
+            .map(|s| Label {
+                prefix: format!("{s}/"),
+                subset: if ["eagle", "crow"].contains(s) {
+                    "flying"
+                } else {
+                    "quadruped"
+                }
+                .into(),
+                species: (*s).into(),
+            })
+            .collect();
+        for subset in ["quadruped", "flying"] {
+            let whole_test: Vec<&Label> = p
+                .labels
+                .iter()
+                .filter(|l| l.subset == subset)
+                .filter(|l| {
+                    (0..50).all(|i| {
+                        split_of(&format!("{}f{i}.bvh", l.prefix), &l.subset, &l.species, &p)
+                            == "test"
+                    })
+                })
+                .collect();
+            assert_eq!(whole_test.len(), 1, "{subset}");
+        }
+    }
+}

@@ -11,6 +11,7 @@ mod clip;
 mod drop_joints;
 pub mod names;
 mod names_pass;
+mod reroot;
 mod resample;
 mod root_fix;
 mod scale;

@@ -17,9 +17,12 @@ impl Pass for RootFix {
          Why: a dummy root far outside the body makes the root trajectory, the diameter and \
          the tokenizer's virtual joint meaningless.\n\
          Example: Bandai `joint_Root (at about -452) -> Hips -> ...` becomes `Hips -> ...`.\n\
-         A root that is not a dummy but not the pelvis either (the 3-joint CMU arm rooted at \
-         its shoulder) is kept and reported: re-rooting a rotating chain cannot keep both \
-         constant offsets and world positions without inserting joints."
+         A root on the spine or a shoulder is moved to the pelvis (the joint the name rules \
+         call `Hips`): the path between them is reversed, and each reversed edge gets a \
+         zero-length pivot joint (`NAME_pivot`), because one joint cannot keep a constant \
+         offset to its old parent while that parent turns with it; world positions and \
+         rotations of every joint are unchanged. A skeleton with no pelvis (the 3-joint \
+         CMU arm rooted at its shoulder) keeps its root, reported."
     }
 
     fn run(&self, clip: &mut Clip, pipeline: &Pipeline) -> Result<PassReport, Rejected> {
@@ -40,12 +43,29 @@ impl Pass for RootFix {
             report.changed = true;
             clip.remove_joint(0);
         }
-        let root = clip.names[0].to_ascii_lowercase();
-        if !["hip", "pelvis"].iter().any(|w| root.contains(w)) {
-            report.notes.push(format!(
-                "the root {:?} is not a pelvis; kept",
+        // A root on the spine or a shoulder: move it to the pelvis (the joint the name
+        // rules call Hips), with pivots on the reversed path.
+        let canonical = super::names::standardize(&clip.names, &clip.parents).canonical;
+        match canonical.iter().position(|n| n == "Hips") {
+            Some(0) => {}
+            Some(h) => {
+                let (from, to) = (clip.names[0].clone(), clip.names[h].clone());
+                match clip.reroot(h) {
+                    Some(pivots) => {
+                        report.changed = true;
+                        report.notes.push(format!(
+                            "moved the root from {from:?} to the pelvis {to:?} ({pivots} pivot joint(s) added)"
+                        ));
+                    }
+                    None => report.notes.push(format!(
+                        "the root {from:?} is not the pelvis, but a joint between them translates; kept"
+                    )),
+                }
+            }
+            None => report.notes.push(format!(
+                "the root {:?} is not a pelvis and there is none; kept",
                 clip.names[0]
-            ));
+            )),
         }
         Ok(report)
     }

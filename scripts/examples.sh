@@ -10,7 +10,7 @@ uvu=./target/debug/uvu
 out=out/examples
 rm -rf "$out"
 mkdir -p "$out/raw"
-$uvu build --source bvh --input samples --out "$out/dataset"
+$uvu build --source bvh --input samples --pipeline pipelines/samples.toml --out "$out/dataset"
 $uvu stats --data "$out/dataset"
 $uvu export --data "$out/dataset" --clip "bvh/cmu_02_01_walk#0" -o "$out/cmu_02_01_walk_clean.bvh"
 $uvu info "$out/cmu_02_01_walk_clean.bvh"

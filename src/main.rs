@@ -168,8 +168,7 @@ fn run(cli: Cli) -> Result<()> {
             print_summary(&summary, json)
         }
         Command::Merge { data, out, json } => {
-            let bar = Bar::new(true);
-            let summary = build::merge(&data, &out, &bar)?;
+            let summary = build::merge(&data, &out)?;
             print_summary(&summary, json)
         }
         Command::Stats { data, json } => stats(&data, json),

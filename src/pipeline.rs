@@ -98,17 +98,10 @@ pub struct Label {
 }
 
 fn default_passes() -> Vec<String> {
-    [
-        "drop_joints",
-        "root_fix",
-        "translation",
-        "bone_length",
-        "names",
-        "scale",
-        "resample",
-    ]
-    .map(String::from)
-    .to_vec()
+    crate::clean::PASSES
+        .iter()
+        .map(|p| p.name().to_string())
+        .collect()
 }
 fn default_fps() -> f64 {
     30.0

@@ -165,16 +165,6 @@ impl Skeleton {
         self.channels[joint].iter().any(|c| !c.is_rotation())
     }
 
-    /// The number of child joints of each joint.
-    #[must_use]
-    pub fn child_counts(&self) -> Vec<usize> {
-        let mut counts = vec![0; self.len()];
-        for p in self.parents.iter().flatten() {
-            counts[*p] += 1;
-        }
-        counts
-    }
-
     /// The diameter in file units: the longest root-to-leaf path over joints, summing the
     /// offset lengths of the non-root joints on it (end sites not counted).
     #[must_use]
@@ -242,7 +232,6 @@ pub(crate) mod tests {
         assert_eq!(s.rotation_order(0), "ZXY");
         assert_eq!(s.rotation_order(3), "YX");
         assert_eq!(s.euler_order(3), None);
-        assert_eq!(s.child_counts(), vec![2, 1, 0, 0]);
         assert_eq!(Channel::from_name("zROTATION"), Some(Channel::Zrotation));
     }
 }

@@ -43,6 +43,15 @@ fn dev_build() -> Option<&'static (tempfile::TempDir, build::Summary)> {
         .as_ref()
 }
 
+/// The skeletons of a dataset folder by hash.
+fn skeletons(dir: &Path) -> HashMap<String, shards::SkeletonRow> {
+    shards::read_skeletons(&dir.join("skeletons.parquet"))
+        .unwrap()
+        .into_iter()
+        .map(|s| (s.skeleton.clone(), s))
+        .collect()
+}
+
 fn motions(dir: &Path) -> Vec<shards::MotionRow> {
     uvu::dataset::motion_shards(dir)
         .unwrap()
@@ -78,12 +87,7 @@ fn every_input_is_accounted_for() {
 #[test]
 fn clips_translate_at_the_root_only_with_constant_bones_and_diameter_one() {
     let Some((dir, _)) = dev_build() else { return };
-    let skeletons: HashMap<String, shards::SkeletonRow> =
-        shards::read_skeletons(&dir.path().join("skeletons.parquet"))
-            .unwrap()
-            .into_iter()
-            .map(|s| (s.skeleton.clone(), s))
-            .collect();
+    let skeletons = skeletons(dir.path());
     for s in skeletons.values() {
         let m = clip_motion(&dummy_row(s), s, false);
         assert!(
@@ -148,12 +152,7 @@ fn dummy_row(s: &shards::SkeletonRow) -> shards::MotionRow {
 fn exported_frames_equal_the_raw_frames_in_world_space() {
     let Some((dir, _)) = dev_build() else { return };
     let data = common::data_dir().unwrap();
-    let skeletons: HashMap<String, shards::SkeletonRow> =
-        shards::read_skeletons(&dir.path().join("skeletons.parquet"))
-            .unwrap()
-            .into_iter()
-            .map(|s| (s.skeleton.clone(), s))
-            .collect();
+    let skeletons = skeletons(dir.path());
     let tolerance = pipeline().pipeline.translation_tolerance;
     let rows = motions(dir.path());
     let checked: Vec<(bool, f64)> = rows
@@ -279,10 +278,10 @@ fn builds_are_deterministic_and_shards_merge_to_the_same_dataset() {
     }
     let merged = tempfile::tempdir().unwrap();
     let data: Vec<PathBuf> = workers.iter().map(|w| w.path().to_path_buf()).collect();
-    build::merge(&data, merged.path(), &NoProgress).unwrap();
+    build::merge(&data, merged.path()).unwrap();
     assert_eq!(dataset_bytes(a.path()), dataset_bytes(merged.path()));
     // A merge with a worker missing names the missing chunks.
-    let err = build::merge(&data[..3], merged.path(), &NoProgress).unwrap_err();
+    let err = build::merge(&data[..3], merged.path()).unwrap_err();
     assert!(err.to_string().contains("missing"), "{err}");
 }
 

@@ -182,10 +182,9 @@ pub fn build(opts: &BuildOptions, progress: &dyn Progress) -> Result<Summary, Bu
         } else {
             build_chunk(opts, k, inputs, progress)?;
         }
-        progress.advance(0);
     }
     let mut summary = if opts.shard.is_none() {
-        merge(std::slice::from_ref(&opts.out), &opts.out, progress)?
+        merge(std::slice::from_ref(&opts.out), &opts.out)?
     } else {
         Summary {
             inputs: mine.iter().map(|&k| chunk_len(files.len(), size, k)).sum(),
@@ -284,7 +283,7 @@ fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T, BuildError>
 
 /// Unions the chunks of build folders (one build, or the workers of a `--shard` build),
 /// dedupes clips across them and writes one dataset to `out`.
-pub fn merge(data: &[PathBuf], out: &Path, progress: &dyn Progress) -> Result<Summary, BuildError> {
+pub fn merge(data: &[PathBuf], out: &Path) -> Result<Summary, BuildError> {
     let started = std::time::Instant::now();
     let infos: Vec<BuildInfo> = data
         .iter()
@@ -375,7 +374,6 @@ pub fn merge(data: &[PathBuf], out: &Path, progress: &dyn Progress) -> Result<Su
             skeletons.entry(s.skeleton.clone()).or_insert(s);
         }
         rejects.extend(shards::read_rejects(&dir.join("rejects.parquet"))?);
-        progress.advance(0);
     }
     // Shards of an earlier build with more chunks would be read as part of this one.
     for entry in std::fs::read_dir(out).map_err(io_err(out))? {

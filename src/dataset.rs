@@ -6,11 +6,12 @@ use glam::DVec3;
 use polars::prelude::*;
 
 use crate::build::BuildError;
+use crate::clean::Clip;
 use crate::features::{Theta, rotations_from_theta};
 use crate::motion::Motion;
 use crate::rotation::EulerOrder;
 use crate::shards::{self, MotionRow, ShardError, SkeletonRow};
-use crate::skeleton::{Channel, EndSite, Skeleton};
+use crate::skeleton::EndSite;
 
 /// The motion shards of a dataset folder, sorted.
 pub fn motion_shards(data: &Path) -> Result<Vec<PathBuf>, BuildError> {
@@ -110,30 +111,38 @@ pub fn stats(data: &Path) -> Result<Stats, BuildError> {
     })
 }
 
-/// A clip row and its skeleton row as a motion in diameter units, raw or canonical joint
-/// names, only the root with position channels.
+/// A clip row and its skeleton row as a clip in diameter units (only the root translates).
 #[must_use]
-pub fn clip_motion(row: &MotionRow, s: &SkeletonRow, canonical_names: bool) -> Motion {
+pub fn clip_of(row: &MotionRow, s: &SkeletonRow) -> Clip {
     let j = s.parents.len();
     let vec3 =
         |v: &[f32], i: usize| DVec3::new(v[3 * i].into(), v[3 * i + 1].into(), v[3 * i + 2].into());
-    let skeleton = Skeleton {
-        names: if canonical_names {
-            s.canonical_names.clone()
-        } else {
-            s.names.clone()
-        },
+    let offsets: Vec<DVec3> = (0..j).map(|i| vec3(&s.offsets, i)).collect();
+    let theta = Theta {
+        frames: row.frames as usize,
+        joints: j,
+        values: row.theta.clone(),
+        start_position: DVec3::from_array(row.start_position),
+    };
+    let (rotations, roots) = rotations_from_theta(&theta);
+    let translations = roots
+        .iter()
+        .flat_map(|&r| std::iter::once(r).chain(offsets[1..].iter().copied()))
+        .collect();
+    Clip {
+        names: s.names.clone(),
+        canonical: s.canonical_names.clone(),
+        unmapped: Vec::new(),
         parents: s.parents.iter().map(|&p| usize::try_from(p).ok()).collect(),
-        offsets: (0..j).map(|i| vec3(&s.offsets, i)).collect(),
-        channels: s
+        offsets,
+        orders: s
             .rotation_orders
             .iter()
             .map(|o| {
-                let order = EulerOrder::ALL
+                EulerOrder::ALL
                     .into_iter()
                     .find(|e| e.name() == *o)
-                    .unwrap_or(EulerOrder::ZXY);
-                order.axes().map(Channel::rotation).to_vec()
+                    .unwrap_or(EulerOrder::ZXY)
             })
             .collect(),
         end_sites: s
@@ -145,15 +154,23 @@ pub fn clip_motion(row: &MotionRow, s: &SkeletonRow, canonical_names: bool) -> M
                 offset: vec3(&s.end_site_offsets, i),
             })
             .collect(),
-    };
-    let theta = Theta {
+        moving: (0..j).map(|i| i == 0).collect(),
+        frame_time_s: 1.0 / row.fps,
         frames: row.frames as usize,
-        joints: j,
-        values: row.theta.clone(),
-        start_position: DVec3::from_array(row.start_position),
-    };
-    let (rotations, roots) = rotations_from_theta(&theta);
-    Motion::from_rotations(skeleton, 1.0 / row.fps, &roots, &rotations)
+        rotations,
+        translations,
+        raw_start_frame: row.raw_start_frame as usize,
+        raw_step: 1.0,
+        diameter_raw: row.diameter_raw,
+        passes: row.passes.clone(),
+    }
+}
+
+/// A clip row and its skeleton row as a motion in diameter units, raw or canonical joint
+/// names, only the root with position channels.
+#[must_use]
+pub fn clip_motion(row: &MotionRow, s: &SkeletonRow, canonical_names: bool) -> Motion {
+    clip_of(row, s).to_motion(canonical_names)
 }
 
 /// One clip of a dataset as a motion in diameter units (its skeleton's diameter is 1),

@@ -5,6 +5,7 @@
 //! and its channel values); [`rotation`] and [`kinematics`] hold the geometry;
 //! [`features`] turns a motion into the paper's Theta and back.
 
+pub mod augment;
 pub mod build;
 pub mod clean;
 pub mod dataset;

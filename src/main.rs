@@ -113,6 +113,40 @@ enum Command {
         #[arg(long)]
         canonical_names: bool,
     },
+    /// Augment a built dataset: rest-pose variants (the pose at a drawn frame becomes the
+    /// rest pose; paper eqs. 1-4), mirrored copies (by canonical left/right names) and
+    /// topology variants (a leaf chain dropped, a bone split, siblings reordered). Every
+    /// variant keeps the source's world-space motion exactly (topology: on the joints both
+    /// skeletons share). Writes a dataset folder of the augmented clips only, each with
+    /// `augmented_from` and `augmentation` (JSON); variants that cannot be made (a
+    /// skeleton without left/right pairs) are listed in rejects.parquet with the reason.
+    /// The same seed gives the same output.
+    Augment {
+        /// The dataset folder to read (from `uvu build` or `uvu merge`).
+        #[arg(long)]
+        data: PathBuf,
+        /// The dataset folder to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// Rest-pose variants per clip (frames drawn from the seed).
+        #[arg(long, value_name = "K", default_value_t = 0)]
+        rest_pose: usize,
+        /// A mirrored copy of every clip.
+        #[arg(long)]
+        mirror: bool,
+        /// Topology variants per clip.
+        #[arg(long, value_name = "K", default_value_t = 0)]
+        topology: usize,
+        /// The seed of every random choice.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Print the summary as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
     /// List the cleaning passes, or print one's documentation.
     Passes {
         /// The pass to explain.
@@ -162,7 +196,7 @@ fn run(cli: Cli) -> Result<()> {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(jobs.unwrap_or(0))
                 .build()?;
-            let bar = Bar::new(json);
+            let bar = Bar::new(json, "files");
             let summary = pool.install(|| build::build(&opts, &bar))?;
             bar.0.finish_and_clear();
             print_summary(&summary, json)
@@ -180,6 +214,33 @@ fn run(cli: Cli) -> Result<()> {
         } => {
             let motion = uvu::dataset::export_clip(&data, &clip, canonical_names)?;
             write_bvh(&motion, &output)
+        }
+        Command::Augment {
+            data,
+            out,
+            rest_pose,
+            mirror,
+            topology,
+            seed,
+            jobs,
+            json,
+        } => {
+            if rest_pose == 0 && !mirror && topology == 0 {
+                bail!("nothing to do: give --rest-pose K, --mirror and/or --topology K");
+            }
+            let opts = uvu::augment::AugmentOptions {
+                rest_pose,
+                mirror,
+                topology,
+                seed,
+            };
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(jobs.unwrap_or(0))
+                .build()?;
+            let bar = Bar::new(json, "clips");
+            let summary = pool.install(|| uvu::augment::augment(&data, &out, &opts, &bar))?;
+            bar.0.finish_and_clear();
+            print_summary(&summary, json)
         }
         Command::Passes { explain } => passes(explain.as_deref()),
     }
@@ -200,16 +261,17 @@ fn parse_shard(text: &str) -> Result<(usize, usize)> {
 struct Bar(ProgressBar);
 
 impl Bar {
-    fn new(hidden: bool) -> Bar {
+    /// A bar counting `unit` (files, clips).
+    fn new(hidden: bool, unit: &str) -> Bar {
         let bar = if hidden {
             ProgressBar::hidden()
         } else {
             ProgressBar::new(0)
         };
         bar.set_style(
-            ProgressStyle::with_template(
-                "{bar:40} {pos}/{len} files  {per_sec}  ETA {eta}  {elapsed}",
-            )
+            ProgressStyle::with_template(&format!(
+                "{{bar:40}} {{pos}}/{{len}} {unit}  {{per_sec}}  ETA {{eta}}  {{elapsed}}"
+            ))
             .expect("a valid template"),
         );
         Bar(bar)

@@ -145,6 +145,8 @@ fn dummy_row(s: &shards::SkeletonRow) -> shards::MotionRow {
         duplicate_of: None,
         diameter_raw: 1.0,
         content_hash: String::new(),
+        augmented_from: None,
+        augmentation: None,
     }
 }
 

@@ -81,18 +81,7 @@ pub fn process_file(input: &Path, rel: &str, source: &str, pipeline: &Pipeline) 
             result.tail_frames_dropped = dropped as u64;
             let stem = rel.rsplit_once('.').map_or(rel, |(s, _)| s);
             for (w, c) in windows.iter().enumerate() {
-                let n = c.joints();
-                let roots: Vec<DVec3> = c.translations.iter().step_by(n).copied().collect();
-                let theta = theta_from_rotations(n, &c.rotations, &roots);
-                let start = theta.start_position.to_array();
-                let mut h = Sha256::new();
-                h.update(skeleton.skeleton.as_bytes());
-                for v in &theta.values {
-                    h.update(v.to_le_bytes());
-                }
-                for v in start {
-                    h.update(v.to_le_bytes());
-                }
+                let (theta, start, content_hash) = theta_row(c, &skeleton.skeleton);
                 result.motions.push(MotionRow {
                     id: format!("{source}/{stem}#{w}"),
                     source: source.to_string(),
@@ -102,8 +91,8 @@ pub fn process_file(input: &Path, rel: &str, source: &str, pipeline: &Pipeline) 
                     skeleton: skeleton.skeleton.clone(),
                     fps: c.fps(),
                     frames: c.frames as i64,
-                    joints: n as i64,
-                    theta: theta.values,
+                    joints: c.joints() as i64,
+                    theta,
                     start_position: start,
                     texts: Vec::new(),
                     raw_path: rel.to_string(),
@@ -112,13 +101,34 @@ pub fn process_file(input: &Path, rel: &str, source: &str, pipeline: &Pipeline) 
                     passes: clip.passes.clone(),
                     duplicate_of: None,
                     diameter_raw: c.diameter_raw,
-                    content_hash: hex(&h.finalize()[..16]),
+                    content_hash,
+                    augmented_from: None,
+                    augmentation: None,
                 });
             }
         }
     }
     result.skeleton = Some(skeleton);
     result
+}
+
+/// A clip's Theta (flattened), start position and content hash (32 hex chars of a sha256
+/// over the skeleton hash, Theta and the start position: the dedupe key).
+#[must_use]
+pub fn theta_row(c: &Clip, skeleton: &str) -> (Vec<f32>, [f64; 3], String) {
+    let n = c.joints();
+    let roots: Vec<DVec3> = c.translations.iter().step_by(n).copied().collect();
+    let theta = theta_from_rotations(n, &c.rotations, &roots);
+    let start = theta.start_position.to_array();
+    let mut h = Sha256::new();
+    h.update(skeleton.as_bytes());
+    for v in &theta.values {
+        h.update(v.to_le_bytes());
+    }
+    for v in start {
+        h.update(v.to_le_bytes());
+    }
+    (theta.values, start, hex(&h.finalize()[..16]))
 }
 
 /// The skeleton row of a cleaned clip; its hash covers canonical names, parents and

@@ -22,7 +22,7 @@ use thiserror::Error;
 use crate::pipeline::LoadedPipeline;
 use crate::shards::{self, MotionRow, RejectRow, ShardError, SkeletonRow};
 
-pub use file::process_file;
+pub use file::{process_file, skeleton_row, theta_row};
 
 /// What a build reads and writes.
 #[derive(Clone, Debug)]
@@ -65,7 +65,7 @@ pub enum BuildError {
     Invalid(String),
 }
 
-fn io_err(path: &Path) -> impl Fn(std::io::Error) -> BuildError + '_ {
+pub(crate) fn io_err(path: &Path) -> impl Fn(std::io::Error) -> BuildError + '_ {
     move |err| BuildError::Io {
         path: path.display().to_string(),
         err,
@@ -90,6 +90,38 @@ pub struct Summary {
     pub rejects_by_reason: BTreeMap<String, BTreeMap<String, usize>>,
     /// Raw names the name rules could not map, with their counts over clips' skeletons.
     pub unmapped_names: BTreeMap<String, usize>,
+}
+
+impl Summary {
+    /// Sets `rejects` and `rejects_by_reason` from the reject rows.
+    pub fn count_rejects(&mut self, rejects: &[RejectRow]) {
+        self.rejects = rejects.len();
+        for r in rejects {
+            *self
+                .rejects_by_reason
+                .entry(r.stage.clone())
+                .or_default()
+                .entry(r.reason.clone())
+                .or_default() += 1;
+        }
+    }
+}
+
+/// Removes the `motions-*.parquet` files of `out` not in `written`: shards of an earlier
+/// run with more shards would be read as part of this one.
+pub(crate) fn remove_stale_shards(out: &Path, written: &[String]) -> Result<(), BuildError> {
+    for entry in std::fs::read_dir(out).map_err(io_err(out))? {
+        let name = entry
+            .map_err(io_err(out))?
+            .file_name()
+            .to_string_lossy()
+            .into_owned();
+        if name.starts_with("motions-") && name.ends_with(".parquet") && !written.contains(&name) {
+            let stale = out.join(&name);
+            std::fs::remove_file(&stale).map_err(io_err(&stale))?;
+        }
+    }
+    Ok(())
 }
 
 /// `done.json` of a chunk: its inputs, their hashes, and what it produced.
@@ -269,14 +301,14 @@ fn build_chunk(
     write_json(&dir.join("done.json"), &done)
 }
 
-fn write_json(path: &Path, value: &impl Serialize) -> Result<(), BuildError> {
+pub(crate) fn write_json(path: &Path, value: &impl Serialize) -> Result<(), BuildError> {
     let tmp = path.with_extension("json.tmp");
     let text = serde_json::to_string_pretty(value).expect("serializable") + "\n";
     std::fs::write(&tmp, text).map_err(io_err(&tmp))?;
     std::fs::rename(&tmp, path).map_err(io_err(path))
 }
 
-fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T, BuildError> {
+pub(crate) fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T, BuildError> {
     let text = std::fs::read_to_string(path).map_err(io_err(path))?;
     serde_json::from_str(&text).map_err(|e| BuildError::Invalid(format!("{}: {e}", path.display())))
 }
@@ -375,28 +407,9 @@ pub fn merge(data: &[PathBuf], out: &Path) -> Result<Summary, BuildError> {
         }
         rejects.extend(shards::read_rejects(&dir.join("rejects.parquet"))?);
     }
-    // Shards of an earlier build with more chunks would be read as part of this one.
-    for entry in std::fs::read_dir(out).map_err(io_err(out))? {
-        let name = entry
-            .map_err(io_err(out))?
-            .file_name()
-            .to_string_lossy()
-            .into_owned();
-        if name.starts_with("motions-") && name.ends_with(".parquet") && !written.contains(&name) {
-            let stale = out.join(&name);
-            std::fs::remove_file(&stale).map_err(io_err(&stale))?;
-        }
-    }
+    remove_stale_shards(out, &written)?;
     rejects.sort();
-    for r in &rejects {
-        *summary
-            .rejects_by_reason
-            .entry(r.stage.clone())
-            .or_default()
-            .entry(r.reason.clone())
-            .or_default() += 1;
-    }
-    summary.rejects = rejects.len();
+    summary.count_rejects(&rejects);
     summary.skeletons = skeletons.len();
     let skeletons: Vec<SkeletonRow> = skeletons.into_values().collect();
     shards::write_skeletons(&out.join("skeletons.parquet"), &skeletons)?;
@@ -424,14 +437,14 @@ pub fn merge(data: &[PathBuf], out: &Path) -> Result<Summary, BuildError> {
 
 /// Clip counts per source, subset and split.
 #[derive(Default, Serialize)]
-struct Counts {
+pub(crate) struct Counts {
     source: BTreeMap<String, usize>,
     subset: BTreeMap<String, usize>,
     split: BTreeMap<String, usize>,
 }
 
 impl Counts {
-    fn add(&mut self, row: &MotionRow) {
+    pub(crate) fn add(&mut self, row: &MotionRow) {
         *self.source.entry(row.source.clone()).or_default() += 1;
         *self.subset.entry(row.subset.clone()).or_default() += 1;
         *self.split.entry(row.split.clone()).or_default() += 1;

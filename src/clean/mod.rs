@@ -7,7 +7,7 @@
 //! scale of `scale`).
 
 mod bone_length;
-mod clip;
+pub(crate) mod clip;
 mod drop_joints;
 pub mod names;
 mod names_pass;

@@ -33,6 +33,10 @@ pub struct MotionRow {
     /// sha256 (hex, 32 chars) of the skeleton hash, Theta and start position: equal for
     /// identical clips (the dedupe key).
     pub content_hash: String,
+    /// The clip an augmented clip was made from (`uvu augment`); null in built datasets.
+    pub augmented_from: Option<String>,
+    /// How it was made, JSON text, e.g. `{"kind":"rest_pose","t0":17,"seed":0}`.
+    pub augmentation: Option<String>,
 }
 
 /// One cleaned skeleton: a row of `skeletons.parquet`.
@@ -152,6 +156,18 @@ pub fn write_motions(path: &Path, rows: &[MotionRow]) -> Result<(), ShardError> 
                 rows.iter().map(|r| r.diameter_raw).collect::<Vec<_>>(),
             ),
             strings("content_hash", rows.iter().map(|r| &r.content_hash)),
+            Column::new(
+                "augmented_from".into(),
+                rows.iter()
+                    .map(|r| r.augmented_from.clone())
+                    .collect::<Vec<_>>(),
+            ),
+            Column::new(
+                "augmentation".into(),
+                rows.iter()
+                    .map(|r| r.augmentation.clone())
+                    .collect::<Vec<_>>(),
+            ),
         ],
     )?;
     write_parquet(path, &mut df)
@@ -234,8 +250,11 @@ impl Reader<'_> {
             .collect())
     }
 
+    /// Nullable strings; all null where the column is absent (shards written before it).
     fn opt_strings(&self, name: &str) -> Result<Vec<Option<String>>, ShardError> {
-        let c = self.df.column(name).map_err(|e| self.err(name, e))?;
+        let Ok(c) = self.df.column(name) else {
+            return Ok(vec![None; self.df.height()]);
+        };
         let s = c.str().map_err(|e| self.err(name, e))?;
         Ok(s.iter().map(|v| v.map(str::to_string)).collect())
     }
@@ -340,6 +359,10 @@ pub fn read_motions(path: &Path) -> Result<Vec<MotionRow>, ShardError> {
         r.opt_strings("duplicate_of")?,
         r.strings("content_hash")?,
     );
+    let (augmented_from, augmentation) = (
+        r.opt_strings("augmented_from")?,
+        r.opt_strings("augmentation")?,
+    );
     let mut out = Vec::with_capacity(id.len());
     let mut theta = theta.into_iter();
     let mut texts = texts.into_iter();
@@ -366,6 +389,8 @@ pub fn read_motions(path: &Path) -> Result<Vec<MotionRow>, ShardError> {
             duplicate_of: dup[i].clone(),
             diameter_raw: diameter[i],
             content_hash: content[i].clone(),
+            augmented_from: augmented_from[i].clone(),
+            augmentation: augmentation[i].clone(),
         });
     }
     Ok(out)

@@ -43,23 +43,6 @@ fn dev_build() -> Option<&'static (tempfile::TempDir, build::Summary)> {
         .as_ref()
 }
 
-/// The skeletons of a dataset folder by hash.
-fn skeletons(dir: &Path) -> HashMap<String, shards::SkeletonRow> {
-    shards::read_skeletons(&dir.join("skeletons.parquet"))
-        .unwrap()
-        .into_iter()
-        .map(|s| (s.skeleton.clone(), s))
-        .collect()
-}
-
-fn motions(dir: &Path) -> Vec<shards::MotionRow> {
-    uvu::dataset::motion_shards(dir)
-        .unwrap()
-        .iter()
-        .flat_map(|p| shards::read_motions(p).unwrap())
-        .collect()
-}
-
 #[test]
 fn every_input_is_accounted_for() {
     let Some((dir, summary)) = dev_build() else {
@@ -71,7 +54,7 @@ fn every_input_is_accounted_for() {
         .collect();
     assert_eq!(summary.inputs, inputs.len());
     let rejects = shards::read_rejects(&dir.path().join("rejects.parquet")).unwrap();
-    let mut seen: BTreeSet<String> = motions(dir.path())
+    let mut seen: BTreeSet<String> = common::motions(dir.path())
         .into_iter()
         .map(|m| m.raw_path)
         .collect();
@@ -87,7 +70,7 @@ fn every_input_is_accounted_for() {
 #[test]
 fn clips_translate_at_the_root_only_with_constant_bones_and_diameter_one() {
     let Some((dir, _)) = dev_build() else { return };
-    let skeletons = skeletons(dir.path());
+    let skeletons = common::skeletons(dir.path());
     for s in skeletons.values() {
         let m = clip_motion(&dummy_row(s), s, false);
         assert!(
@@ -97,7 +80,7 @@ fn clips_translate_at_the_root_only_with_constant_bones_and_diameter_one() {
             m.skeleton.diameter()
         );
     }
-    let rows = motions(dir.path());
+    let rows = common::motions(dir.path());
     rows.par_iter().for_each(|row| {
         let m = clip_motion(row, &skeletons[&row.skeleton], false);
         assert!(m.translating_joints().is_empty(), "{}", row.id);
@@ -154,9 +137,9 @@ fn dummy_row(s: &shards::SkeletonRow) -> shards::MotionRow {
 fn exported_frames_equal_the_raw_frames_in_world_space() {
     let Some((dir, _)) = dev_build() else { return };
     let data = common::data_dir().unwrap();
-    let skeletons = skeletons(dir.path());
+    let skeletons = common::skeletons(dir.path());
     let tolerance = pipeline().pipeline.translation_tolerance;
-    let rows = motions(dir.path());
+    let rows = common::motions(dir.path());
     let checked: Vec<(bool, f64)> = rows
         .par_iter()
         .filter_map(|row| {

@@ -1,7 +1,10 @@
 //! Shared helpers for the integration tests.
 #![allow(dead_code)]
 
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
+
+use uvu::shards::{self, MotionRow, SkeletonRow};
 
 /// The development corpus, `../shared/data` beside the repository, when it is there.
 /// Tests that need it call this and return early (with a message) when it is absent.
@@ -41,4 +44,22 @@ pub fn sample(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("samples")
         .join(name)
+}
+
+/// The skeletons of a dataset folder by hash.
+pub fn skeletons(dir: &Path) -> HashMap<String, SkeletonRow> {
+    shards::read_skeletons(&dir.join("skeletons.parquet"))
+        .unwrap()
+        .into_iter()
+        .map(|s| (s.skeleton.clone(), s))
+        .collect()
+}
+
+/// Every clip of a dataset folder, in shard order.
+pub fn motions(dir: &Path) -> Vec<MotionRow> {
+    uvu::dataset::motion_shards(dir)
+        .unwrap()
+        .iter()
+        .flat_map(|p| shards::read_motions(p).unwrap())
+        .collect()
 }

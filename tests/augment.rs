@@ -150,13 +150,10 @@ fn the_dev_corpus_augments_exactly() {
                     let axis = "xyz".find(meta["axis"].as_str().unwrap()).unwrap();
                     let s: Vec<usize> =
                         serde_json::from_value(meta["counterparts"].clone()).unwrap();
-                    for j in 0..n {
-                        assert_eq!(
-                            source.canonical[s[j]],
-                            augment::mirror::opposite_name(&source.canonical[j])
-                                .filter(|_| s[j] != j)
-                                .unwrap_or_else(|| source.canonical[j].clone())
-                        );
+                    for (j, &k) in s.iter().enumerate() {
+                        let name = &source.canonical[j];
+                        let opposite = augment::mirror::opposite_name(name).filter(|_| k != j);
+                        assert_eq!(&source.canonical[k], opposite.as_ref().unwrap_or(name));
                     }
                     let want: Vec<DVec3> = (0..source.frames * n)
                         .map(|i| reflect(before[i - i % n + s[i % n]], axis))

@@ -12,6 +12,7 @@ pub mod dataset;
 pub mod features;
 pub mod ingest;
 pub mod kinematics;
+pub mod metrics;
 pub mod motion;
 pub mod pipeline;
 pub mod rotation;

@@ -4,39 +4,15 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
-
-fn python() -> Option<PathBuf> {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let candidate = std::env::var_os("UVU_PYTHON")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| root.join(".venv/bin/python"));
-    let ok = Command::new(&candidate)
-        .args(["-c", "import pyarrow"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if ok {
-        Some(candidate)
-    } else {
-        eprintln!(
-            "SKIPPED: no Python with pyarrow at {} (run .ci/run once)",
-            candidate.display()
-        );
-        None
-    }
-}
 
 #[test]
 fn pyarrow_reads_the_shards() {
     let Some(data) = common::data_dir() else {
         return;
     };
-    let Some(python) = python() else {
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "CI must have pyarrow (.ci/run installs it)"
-        );
+    let Some(python) = common::python(&["pyarrow"]) else {
         return;
     };
     let out = tempfile::tempdir().unwrap();

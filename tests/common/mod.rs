@@ -63,3 +63,31 @@ pub fn motions(dir: &Path) -> Vec<MotionRow> {
         .flat_map(|p| shards::read_motions(p).unwrap())
         .collect()
 }
+
+/// The project's Python (`.venv/bin/python`, made by .ci/run, or `UVU_PYTHON`) when it can
+/// import every module of `modules`. Absent, the caller skips, except under CI (`CI` set),
+/// where it fails: CI installs them.
+pub fn python(modules: &[&str]) -> Option<PathBuf> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let candidate = std::env::var_os("UVU_PYTHON")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| root.join(".venv/bin/python"));
+    let import = format!("import {}", modules.join(", "));
+    let ok = std::process::Command::new(&candidate)
+        .args(["-c", &import])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if ok {
+        return Some(candidate);
+    }
+    assert!(
+        std::env::var_os("CI").is_none(),
+        "CI must have a Python with {modules:?} at {} (.ci/run installs it)",
+        candidate.display()
+    );
+    eprintln!(
+        "SKIPPED: no Python with {modules:?} at {} (run .ci/run once)",
+        candidate.display()
+    );
+    None
+}

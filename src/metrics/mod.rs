@@ -1,0 +1,12 @@
+//! The one implementation of the evaluation metrics (DESIGN.md "Metrics"), used by
+//! `uvu eval` and by the tests: reconstruction errors on a skeleton ([`motion`]) and the
+//! evaluator-space metrics ([`embedding`]), with the linear algebra they need
+//! ([`linalg`]).
+
+pub mod embedding;
+pub mod linalg;
+pub mod motion;
+
+pub use embedding::{Retrieval, Rng, diversity, fid, mean_ci95, retrieval};
+pub use linalg::Matrix;
+pub use motion::{MotionErrors, motion_errors, positions};

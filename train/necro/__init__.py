@@ -1,0 +1,1 @@
+"""NECromancer models for UvU: OwO, TAT, the zero-pad baseline and the evaluator."""

@@ -1,0 +1,234 @@
+"""Typed, named training configs. Each is validated on construction and saved, as JSON, in
+every checkpoint and beside every ONNX file (`RunConfig.to_dict` / `from_dict`).
+
+Names: `small-*` trains on the 2-core CPU; `paper-*` has the paper's sizes (DESIGN.md "Model":
+OwO 8 blocks d=512; TAT 3 blocks of 2 conv + 2 transformer layers; RVQ 6 x 1024; AdamW,
+cosine 2e-4 -> 2e-5, gradient clipping, 24k iterations).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+KINDS = ("owo", "nec", "zeropad", "evaluator")
+
+
+@dataclass
+class OwOConfig:
+    dim: int = 64
+    blocks: int = 3
+    heads: int = 4
+    edge_dim: int = 32
+    offset_freqs: int = 6  # sinusoidal frequencies per offset component
+    ffn_mult: int = 2
+    # Pretext objectives (paper C.2), each switchable for the ablations.
+    offset: bool = True  # adjacent (parent -> child) offset regression
+    dist: bool = True  # any-pair rest-position offset regression
+    lca: bool = True  # lowest common ancestor by dot-product attention over joints
+    con: bool = True  # joint-name InfoNCE against the MiniLM name embeddings
+    name_mask_prob: float = 0.15  # names hidden from node init, so Con. has work to do
+    tau: float = 0.07
+
+    def __post_init__(self):
+        if self.dim % self.heads:
+            raise ValueError(f"owo.dim {self.dim} is not a multiple of owo.heads {self.heads}")
+        if not 0.0 <= self.name_mask_prob < 1.0:
+            raise ValueError(f"owo.name_mask_prob {self.name_mask_prob} is not in [0, 1)")
+
+
+@dataclass
+class QuantizerConfig:
+    type: str = "rvq"  # rvq or vq
+    depth: int = 6  # R codebooks (1 for vq)
+    codebook_size: int = 512  # K
+    ema_decay: float = 0.99  # EMA codebook updates (van den Oord et al. 2017, appendix)
+    commitment: float = 0.02  # beta of the commitment loss
+
+    def __post_init__(self):
+        if self.type not in ("rvq", "vq"):
+            raise ValueError(f"quantizer.type {self.type!r}: expected rvq or vq")
+        if self.type == "vq" and self.depth != 1:
+            raise ValueError(f"quantizer.type vq has depth 1, not {self.depth}")
+        if self.depth < 1 or self.codebook_size < 2:
+            raise ValueError("quantizer.depth >= 1 and codebook_size >= 2")
+
+
+@dataclass
+class TATConfig:
+    dim: int = 64
+    blocks: int = 2
+    conv_layers: int = 2  # ResNet1D layers per block
+    transformer_layers: int = 1  # over joints, per block
+    heads: int = 4
+    strides: list[int] = field(default_factory=lambda: [2, 2])  # time downsampling per block
+    window: int = 64  # training window, frames
+
+    def __post_init__(self):
+        if len(self.strides) != self.blocks:
+            raise ValueError(
+                f"tat.strides has {len(self.strides)} entries for {self.blocks} blocks"
+            )
+        if self.dim % self.heads:
+            raise ValueError(f"tat.dim {self.dim} is not a multiple of tat.heads {self.heads}")
+        if self.window % self.downsample:
+            raise ValueError(f"tat.window {self.window} is not a multiple of {self.downsample}")
+
+    @property
+    def downsample(self) -> int:
+        r = 1
+        for s in self.strides:
+            r *= s
+        return r
+
+
+@dataclass
+class EvaluatorConfig:
+    dim: int = 128  # shared embedding size
+    hidden: int = 64
+    transformer_layers: int = 2
+    heads: int = 4
+    window: int = 64
+    tau: float = 0.07
+
+
+@dataclass
+class OptimConfig:
+    iters: int = 2000
+    batch_size: int = 16
+    lr: float = 2e-4
+    lr_min: float = 2e-5
+    warmup: int = 100
+    weight_decay: float = 0.01
+    grad_clip: float = 1.0
+
+    def __post_init__(self):
+        if self.iters < 1 or self.batch_size < 1:
+            raise ValueError("optim.iters and optim.batch_size must be >= 1")
+        if not 0 < self.lr_min <= self.lr:
+            raise ValueError(f"optim: need 0 < lr_min ({self.lr_min}) <= lr ({self.lr})")
+
+
+@dataclass
+class LossConfig:
+    theta: float = 1.0
+    positions: float = 1.0
+    commitment: float = 1.0  # times quantizer.commitment's beta
+
+
+@dataclass
+class RunConfig:
+    name: str
+    kind: str  # owo (pretraining), nec (OwO pretraining then TAT), zeropad, evaluator
+    owo: OwOConfig = field(default_factory=OwOConfig)
+    tat: TATConfig = field(default_factory=TATConfig)
+    quantizer: QuantizerConfig = field(default_factory=QuantizerConfig)
+    evaluator: EvaluatorConfig = field(default_factory=EvaluatorConfig)
+    optim: OptimConfig = field(default_factory=OptimConfig)
+    owo_optim: OptimConfig = field(default_factory=lambda: OptimConfig(iters=1000, lr=5e-4))
+    loss: LossConfig = field(default_factory=LossConfig)
+    rest_pose_prob: float = 0.5  # rest-pose randomization, per training window
+    seed: int = 0
+    log_every: int = 25
+    ckpt_every: int = 200
+
+    def __post_init__(self):
+        if self.kind not in KINDS:
+            raise ValueError(f"config {self.name}: kind {self.kind!r} is not one of {KINDS}")
+        if not 0.0 <= self.rest_pose_prob <= 1.0:
+            raise ValueError(f"config {self.name}: rest_pose_prob must be in [0, 1]")
+
+    @property
+    def variant(self) -> str:
+        """CONTRACTS.md "Models" variant: nec-rvq, nec-vq, zeropad-rvq or evaluator."""
+        if self.kind == "evaluator":
+            return "evaluator"
+        if self.kind == "zeropad":
+            return "zeropad-rvq"
+        return f"nec-{self.quantizer.type}"
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @staticmethod
+    def from_dict(d: dict) -> RunConfig:
+        parts = {
+            "owo": OwOConfig,
+            "tat": TATConfig,
+            "quantizer": QuantizerConfig,
+            "evaluator": EvaluatorConfig,
+            "optim": OptimConfig,
+            "owo_optim": OptimConfig,
+            "loss": LossConfig,
+        }
+        kw = {k: (parts[k](**v) if k in parts else v) for k, v in d.items()}
+        return RunConfig(**kw)
+
+
+def _paper_owo() -> OwOConfig:
+    return OwOConfig(dim=512, blocks=8, heads=8, edge_dim=128)
+
+
+def _paper_tat() -> TATConfig:
+    # Paper: 3 blocks, 2 conv + 2 transformer layers each. The time strides are ours
+    # (downsample r = 4, as MoMask's RVQ-VAE); the paper's figure is not in DESIGN.md.
+    return TATConfig(
+        dim=512,
+        blocks=3,
+        conv_layers=2,
+        transformer_layers=2,
+        heads=8,
+        strides=[2, 2, 1],
+        window=64,
+    )
+
+
+def _paper_optim() -> OptimConfig:
+    return OptimConfig(iters=24000, batch_size=64, lr=2e-4, lr_min=2e-5, warmup=500)
+
+
+def named(name: str) -> RunConfig:
+    """The config called `name` (see NAMES)."""
+    if name not in NAMES:
+        raise ValueError(f"unknown config {name!r}; known: {', '.join(sorted(NAMES))}")
+    return NAMES[name]()
+
+
+def _small(kind: str, name: str, qtype: str = "rvq", depth: int = 6) -> RunConfig:
+    return RunConfig(
+        name=name,
+        kind=kind,
+        quantizer=QuantizerConfig(type=qtype, depth=depth, codebook_size=512),
+        optim=OptimConfig(iters=6000, batch_size=16, lr=5e-4, lr_min=5e-5, warmup=100),
+        owo_optim=OptimConfig(iters=1500, batch_size=16, lr=5e-4, lr_min=5e-5, warmup=50),
+    )
+
+
+def _paper(kind: str, name: str, qtype: str = "rvq", depth: int = 6) -> RunConfig:
+    return RunConfig(
+        name=name,
+        kind=kind,
+        owo=_paper_owo(),
+        tat=_paper_tat(),
+        quantizer=QuantizerConfig(type=qtype, depth=depth, codebook_size=1024),
+        evaluator=EvaluatorConfig(dim=512, hidden=256, transformer_layers=4, heads=8),
+        optim=_paper_optim(),
+        owo_optim=OptimConfig(iters=10000, batch_size=64, lr=2e-4, lr_min=2e-5, warmup=500),
+        ckpt_every=1000,
+        log_every=100,
+    )
+
+
+NAMES = {
+    "small-owo": lambda: _small("owo", "small-owo"),
+    "small-nec-vq": lambda: _small("nec", "small-nec-vq", "vq", 1),
+    "small-zeropad-rvq6": lambda: _small("zeropad", "small-zeropad-rvq6"),
+    "small-evaluator": lambda: _small("evaluator", "small-evaluator"),
+    "paper-owo": lambda: _paper("owo", "paper-owo"),
+    "paper-nec-vq": lambda: _paper("nec", "paper-nec-vq", "vq", 1),
+    "paper-zeropad-rvq6": lambda: _paper("zeropad", "paper-zeropad-rvq6"),
+    "paper-evaluator": lambda: _paper("evaluator", "paper-evaluator"),
+}
+for _r in (1, 2, 4, 6, 8):
+    NAMES[f"small-nec-rvq{_r}"] = lambda r=_r: _small("nec", f"small-nec-rvq{r}", "rvq", r)
+    NAMES[f"paper-nec-rvq{_r}"] = lambda r=_r: _paper("nec", f"paper-nec-rvq{r}", "rvq", r)

@@ -1,0 +1,125 @@
+"""Batched rotation and kinematics on padded skeletons (torch).
+
+Conventions (CONTRACTS.md "BVH semantics"): column vectors, v' = R v; rot6D =
+[R00, R10, R20, R01, R11, R21], the first column of R then the second (Zhou et al. 2019);
+parents precede their children, the root's parent is -1. Padded joints (mask False) carry
+parent -1 and an identity rotation, so they never feed a real joint.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+
+
+def rot6d_to_matrix(r6: torch.Tensor) -> torch.Tensor:
+    """rot6D (..., 6) -> rotation matrices (..., 3, 3) by Gram-Schmidt (Zhou et al., sec. 4)."""
+    a1, a2 = r6[..., 0:3], r6[..., 3:6]
+    b1 = F.normalize(a1, dim=-1, eps=1e-8)
+    b2 = F.normalize(a2 - (b1 * a2).sum(-1, keepdim=True) * b1, dim=-1, eps=1e-8)
+    b3 = torch.cross(b1, b2, dim=-1)
+    return torch.stack([b1, b2, b3], dim=-1)  # columns b1, b2, b3
+
+
+def matrix_to_rot6d(m: torch.Tensor) -> torch.Tensor:
+    """Rotation matrices (..., 3, 3) -> rot6D (..., 6): first column, then second."""
+    return torch.cat([m[..., :, 0], m[..., :, 1]], dim=-1)
+
+
+def root_trajectory(theta: torch.Tensor) -> torch.Tensor:
+    """Root positions (B, T, 3) from Theta (B, T, J, 9): the displacements integrated from 0.
+
+    Theta's root row holds [dx, dy, dz] from the previous frame (frame 0: zero), so the
+    trajectory is their running sum; the start position is added by whoever knows it.
+    """
+    return torch.cumsum(theta[:, :, 0, 0:3], dim=1)
+
+
+def forward_kinematics(
+    theta: torch.Tensor, parents: torch.Tensor, offsets: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """World positions (B, T, J, 3) and world rotations (B, T, J, 3, 3) from Theta.
+
+    theta (B, T, J, 9); parents (B, J) int64, root -1; offsets (B, J, 3). The root's world
+    rotation is its rot6D (Theta stores the global root orientation), its position the
+    integrated trajectory; joint j sits at p_parent + G_parent @ offset_j with
+    G_j = G_parent @ L_j. A loop over joints (parents precede children), each step batched.
+    """
+    local = rot6d_to_matrix(theta[..., 3:9])  # (B, T, J, 3, 3)
+    root_pos = root_trajectory(theta)  # (B, T, 3)
+    bsz, frames, joints = theta.shape[:3]
+    batch = torch.arange(bsz, device=theta.device)
+    rots: list[torch.Tensor] = []
+    pos: list[torch.Tensor] = []
+    for j in range(joints):
+        par = parents[:, j]  # (B,)
+        is_root = par < 0
+        p = par.clamp(min=0)
+        if j == 0:
+            rots.append(local[:, :, 0])
+            pos.append(root_pos)
+            continue
+        prev_r = torch.stack(rots, dim=2)  # (B, T, j, 3, 3)
+        prev_p = torch.stack(pos, dim=2)
+        par_r = prev_r[batch, :, p]  # (B, T, 3, 3)
+        par_p = prev_p[batch, :, p]  # (B, T, 3)
+        off = offsets[:, j].unsqueeze(1).expand(bsz, frames, 3)
+        world_r = par_r @ local[:, :, j]
+        world_p = par_p + (par_r @ off.unsqueeze(-1)).squeeze(-1)
+        # A padded joint (parent -1 past index 0) stays at the root with its own rotation.
+        keep = is_root.view(bsz, 1, 1, 1)
+        world_r = torch.where(keep, local[:, :, j], world_r)
+        world_p = torch.where(keep.view(bsz, 1, 1), root_pos, world_p)
+        rots.append(world_r)
+        pos.append(world_p)
+    return torch.stack(pos, dim=2), torch.stack(rots, dim=2)
+
+
+def rest_positions(parents: torch.Tensor, offsets: torch.Tensor) -> torch.Tensor:
+    """Rest-pose joint positions (B, J, 3): offsets summed down the chain, the root at 0."""
+    bsz, joints = parents.shape
+    batch = torch.arange(bsz, device=offsets.device)
+    pos = [torch.zeros(bsz, 3, dtype=offsets.dtype, device=offsets.device)]
+    for j in range(1, joints):
+        par = parents[:, j]
+        prev = torch.stack(pos, dim=1)
+        p = prev[batch, par.clamp(min=0)] + offsets[:, j]
+        pos.append(torch.where((par < 0).unsqueeze(-1), torch.zeros_like(p), p))
+    return torch.stack(pos, dim=1)
+
+
+def randomize_rest_pose(
+    theta: torch.Tensor, parents: torch.Tensor, offsets: torch.Tensor, t0: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Rest-pose randomization (paper appendix, eqs 1-4): frame t0 becomes the rest pose.
+
+    theta (B, T, J, 9), parents (B, J), offsets (B, J, 3), t0 (B,) int64 -> (theta', offsets')
+    with FK(theta', offsets') == FK(theta, offsets) at every frame.
+
+    Each joint's frame is turned by a constant A_j = G_j(t0)^T G_root(t0), so that at t0
+    every joint has the root's orientation (the pose at t0, seen from the root, is the new
+    rest pose). Then, with G'_j(t) = G_j(t) A_j:
+      offsets'_j = A_parent^T offset_j = G_root(t0)^T (p_j(t0) - p_parent(t0))   (eq. 2)
+      L'_j(t)    = A_parent^T L_j(t) A_j                                          (eq. 3)
+      G'_root(t) = G_root(t) A_root = G_root(t)                                   (eq. 4)
+    and p_j = p_parent + G'_parent offsets'_j = p_parent + G_parent offset_j (FK unchanged).
+    Deviation from the brief's wording "R_parent(t0)^T (p_j - p_parent)": with R_parent the
+    parent's world rotation that is the original offset again; the rotation that makes t0 a
+    new rest pose is the root's, which is what is used here.
+    """
+    bsz = theta.shape[0]
+    batch = torch.arange(bsz, device=theta.device)
+    _, world = forward_kinematics(theta, parents, offsets)  # (B, T, J, 3, 3)
+    g0 = world[batch, t0]  # (B, J, 3, 3)
+    a = g0.transpose(-1, -2) @ g0[:, :1]  # A_j (B, J, 3, 3)
+    a_par = a[batch.unsqueeze(1), parents.clamp(min=0)]  # (B, J, 3, 3)
+    is_root = (parents < 0).view(bsz, -1, 1, 1)
+    eye = torch.eye(3, dtype=theta.dtype, device=theta.device).expand_as(a)
+    a_par = torch.where(is_root, eye, a_par)
+    a = torch.where(is_root, eye, a)  # the root (and padding) keeps its frame
+    new_off = (a_par.transpose(-1, -2) @ offsets.unsqueeze(-1)).squeeze(-1)
+    local = rot6d_to_matrix(theta[..., 3:9])  # (B, T, J, 3, 3)
+    new_local = a_par.transpose(-1, -2).unsqueeze(1) @ local @ a.unsqueeze(1)
+    out = theta.clone()
+    out[..., 3:9] = matrix_to_rot6d(new_local)
+    return out, new_off

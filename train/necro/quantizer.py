@@ -1,0 +1,117 @@
+"""VQ and residual VQ with EMA codebooks, written plainly so that the code lookup (argmin
+over squared distances) and the code -> vector gather export to ONNX.
+
+VQ-VAE (van den Oord et al. 2017): codebooks updated by exponential moving averages of the
+assigned vectors, a commitment loss beta * |z - sg(q)|^2, the straight-through estimator.
+RVQ (SoundStream, Zeghidour et al. 2021): stage r quantizes the residual left by stages < r.
+Dead codes (no use for a while) are reset to random inputs of the batch.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from .config import QuantizerConfig
+
+
+def nearest(x: torch.Tensor, codebook: torch.Tensor) -> torch.Tensor:
+    """Index of the nearest code (squared L2) for each row: x (M, D), codebook (K, D) -> (M,)."""
+    d = (x * x).sum(-1, keepdim=True) - 2 * x @ codebook.T + (codebook * codebook).sum(-1)
+    return d.argmin(-1)
+
+
+class Codebook(nn.Module):
+    def __init__(self, size: int, dim: int, decay: float):
+        super().__init__()
+        self.decay = decay
+        self.register_buffer("embed", torch.randn(size, dim) * 0.1)
+        self.register_buffer("ema_count", torch.ones(size))
+        self.register_buffer("ema_sum", self.embed.clone())
+        self.register_buffer("initialized", torch.tensor(False))
+
+    @torch.no_grad()
+    def update(self, x: torch.Tensor, idx: torch.Tensor) -> None:
+        """EMA step on rows x (M, D) assigned to idx (M,); under DDP, summed over ranks."""
+        if not bool(self.initialized):  # start from data (k-means++-free, a random draw)
+            pick = torch.randint(0, x.shape[0], (self.embed.shape[0],), device=x.device)
+            self.embed.copy_(x[pick])
+            self.ema_sum.copy_(x[pick])
+            self.ema_count.fill_(1.0)
+            self.initialized.fill_(True)
+            if torch.distributed.is_initialized():
+                torch.distributed.broadcast(self.embed, 0)
+                torch.distributed.broadcast(self.ema_sum, 0)
+            return
+        onehot = F.one_hot(idx, self.embed.shape[0]).to(x.dtype)  # (M, K)
+        count = onehot.sum(0)
+        total = onehot.T @ x
+        if torch.distributed.is_initialized():
+            torch.distributed.all_reduce(count)
+            torch.distributed.all_reduce(total)
+        self.ema_count.mul_(self.decay).add_(count, alpha=1 - self.decay)
+        self.ema_sum.mul_(self.decay).add_(total, alpha=1 - self.decay)
+        n = self.ema_count.sum()
+        smoothed = (self.ema_count + 1e-5) / (n + self.embed.shape[0] * 1e-5) * n  # Laplace
+        self.embed.copy_(self.ema_sum / smoothed.unsqueeze(1))
+        dead = self.ema_count < 1e-3
+        if dead.any():
+            pick = torch.randint(0, x.shape[0], (int(dead.sum()),), device=x.device)
+            fresh = x[pick]
+            if torch.distributed.is_initialized():
+                torch.distributed.broadcast(fresh, 0)
+            self.embed[dead] = fresh
+            self.ema_sum[dead] = fresh
+            self.ema_count[dead] = 1.0
+
+
+class ResidualVQ(nn.Module):
+    """R codebooks of K codes on vectors of size `dim`; R = 1 is plain VQ."""
+
+    def __init__(self, cfg: QuantizerConfig, dim: int):
+        super().__init__()
+        self.cfg = cfg
+        self.books = nn.ModuleList(
+            Codebook(cfg.codebook_size, dim, cfg.ema_decay) for _ in range(cfg.depth)
+        )
+
+    def encode(self, z: torch.Tensor) -> torch.Tensor:
+        """z (..., D) -> codes (..., R) int64."""
+        flat = z.reshape(-1, z.shape[-1])
+        residual = flat
+        codes = []
+        for book in self.books:
+            idx = nearest(residual, book.embed)
+            residual = residual - book.embed[idx]
+            codes.append(idx)
+        return torch.stack(codes, -1).reshape(*z.shape[:-1], len(self.books))
+
+    def decode(self, codes: torch.Tensor) -> torch.Tensor:
+        """codes (..., R) int64 -> the summed code vectors (..., D)."""
+        out = self.books[0].embed[codes[..., 0]]
+        for r in range(1, len(self.books)):
+            out = out + self.books[r].embed[codes[..., r]]
+        return out
+
+    def forward(self, z: torch.Tensor):
+        """Training path: (straight-through quantized z, codes, commitment loss, perplexity)."""
+        flat = z.reshape(-1, z.shape[-1])
+        residual = flat.detach()
+        quant = torch.zeros_like(flat)
+        codes = []
+        for book in self.books:
+            idx = nearest(residual, book.embed)
+            if self.training:
+                book.update(residual, idx)
+                idx = nearest(residual, book.embed)
+            q = book.embed[idx]
+            quant = quant + q
+            residual = residual - q
+            codes.append(idx)
+        commit = F.mse_loss(flat, quant.detach())
+        out = flat + (quant - flat).detach()  # straight-through
+        probs = F.one_hot(codes[0], self.cfg.codebook_size).float().mean(0)
+        perplexity = torch.exp(-(probs * (probs + 1e-10).log()).sum())
+        codes_t = torch.stack(codes, -1).reshape(*z.shape[:-1], len(self.books))
+        return out.reshape(z.shape), codes_t, commit, perplexity

@@ -1,0 +1,123 @@
+"""TAT: the topology-agnostic tokenizer (DESIGN.md "Model"), and the NEC model (OwO + TAT).
+
+Encoder: X_tj = MLP(Theta_tj) + Proj(h_j) with h = OwO(skeleton); a learnable virtual joint
+is appended at every frame; L blocks each run a strided conv1d + ResNet1D over time (per
+joint) and a transformer over the joints (per frame, padded joints masked). Only the
+virtual joint's sequence (B, T/r, d) is quantized (VQ or RVQ). The decoder mirrors it: the
+TARGET skeleton's OwO embeddings at every (downsampled) frame plus the quantized virtual
+joint, transformer over joints then upsampling + ResNet1D over time, and an MLP to Theta.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from .config import OwOConfig, QuantizerConfig, TATConfig
+from .layers import Attention, ResNet1D, Up, down_conv, dummy_mask, mlp, over_joints, over_time
+from .owo import OwO
+from .quantizer import ResidualVQ
+
+
+class _Block(nn.Module):
+    def __init__(self, cfg: TATConfig, stride: int, up: bool):
+        super().__init__()
+        self.time = nn.Sequential(
+            Up(cfg.dim, stride) if up else down_conv(cfg.dim, stride),
+            ResNet1D(cfg.dim, cfg.conv_layers),
+        )
+        self.joints = nn.ModuleList(
+            Attention(cfg.dim, cfg.heads) for _ in range(cfg.transformer_layers)
+        )
+
+
+def _with_virtual(x, token, mask):
+    b, t = x.shape[:2]
+    v = token.expand(b, t, 1, -1)
+    m = torch.cat([mask, torch.ones(b, 1, dtype=torch.bool, device=mask.device)], 1)
+    return torch.cat([x, v], 2), m
+
+
+class TATEncoder(nn.Module):
+    def __init__(self, cfg: TATConfig, owo_dim: int):
+        super().__init__()
+        self.inp = mlp(9, cfg.dim, cfg.dim)
+        self.skel = nn.Linear(owo_dim, cfg.dim)
+        self.virtual = nn.Parameter(torch.randn(cfg.dim) * 0.02)
+        self.blocks = nn.ModuleList(_Block(cfg, s, up=False) for s in cfg.strides)
+        self.out = nn.Linear(cfg.dim, cfg.dim)
+
+    def forward(self, theta, h, mask):
+        # theta (B, T, J, 9), h (B, J, do), mask (B, J) -> z (B, T/r, d)
+        x = self.inp(theta) + self.skel(h).unsqueeze(1)  # (B, T, J, d)
+        x, m = _with_virtual(x, self.virtual, mask)  # (B, T, J+1, d)
+        for blk in self.blocks:
+            x = over_time(x, blk.time)
+            for layer in blk.joints:
+                x = over_joints(x, layer, m)
+        return self.out(x[:, :, -1])
+
+
+class TATDecoder(nn.Module):
+    def __init__(self, cfg: TATConfig, owo_dim: int):
+        super().__init__()
+        self.skel = mlp(owo_dim, cfg.dim, cfg.dim)
+        self.inp = nn.Linear(cfg.dim, cfg.dim)
+        self.blocks = nn.ModuleList(_Block(cfg, s, up=True) for s in reversed(cfg.strides))
+        self.out = mlp(cfg.dim, cfg.dim, 9)
+
+    def forward(self, zq, h, mask):
+        # zq (B, T/r, d), h (B, J, do) of the TARGET skeleton, mask (B, J) -> (B, T, J, 9)
+        b, t = zq.shape[:2]
+        x = self.skel(h).unsqueeze(1).expand(b, t, -1, -1)
+        x = torch.cat([x, self.inp(zq).unsqueeze(2)], 2)  # the virtual joint last
+        m = torch.cat([mask, torch.ones(b, 1, dtype=torch.bool, device=mask.device)], 1)
+        for blk in self.blocks:
+            for layer in blk.joints:
+                x = over_joints(x, layer, m)
+            x = over_time(x, blk.time)
+        return self.out(x[:, :, :-1])
+
+
+class NEC(nn.Module):
+    """OwO + TAT encoder + quantizer + TAT decoder. The trainer freezes OwO after its
+    pretraining (paper: OwO is pretrained on skeletons alone, then conditions TAT)."""
+
+    def __init__(self, owo: OwOConfig, tat: TATConfig, quantizer: QuantizerConfig):
+        super().__init__()
+        self.owo = OwO(owo)
+        self.encoder = TATEncoder(tat, owo.dim)
+        self.quantizer = ResidualVQ(quantizer, tat.dim)
+        self.decoder = TATDecoder(tat, owo.dim)
+        self.downsample = tat.downsample
+
+    def skeleton(self, name_emb, parents, offsets, mask=None):
+        """OwO joint embeddings (B, J, do)."""
+        return self.owo(name_emb, parents, offsets, mask)[0]
+
+    def forward(self, theta, src, dst=None):
+        """Training path. src / dst: dicts with name_emb, parents, offsets, mask (dst
+        defaults to src). Returns (theta_hat, codes, commitment loss, perplexity)."""
+        dst = src if dst is None else dst
+        with torch.no_grad():
+            hs = self.skeleton(src["name_emb"], src["parents"], src["offsets"], src["mask"])
+            hd = (
+                hs
+                if dst is src
+                else self.skeleton(dst["name_emb"], dst["parents"], dst["offsets"], dst["mask"])
+            )
+        z = self.encoder(theta, hs, src["mask"])
+        zq, codes, commit, ppl = self.quantizer(z)
+        return self.decoder(zq, hd, dst["mask"]), codes, commit, ppl
+
+    def encode(self, theta, name_emb, parents, offsets, mask=None):
+        """theta (B, T, J, 9), T a multiple of downsample -> codes (B, T/r, R) int64."""
+        mask = dummy_mask(name_emb) if mask is None else mask
+        h = self.skeleton(name_emb, parents, offsets, mask)
+        return self.quantizer.encode(self.encoder(theta, h, mask))
+
+    def decode(self, codes, name_emb, parents, offsets, mask=None):
+        """codes (B, T/r, R) + the target skeleton -> theta (B, T, J, 9)."""
+        mask = dummy_mask(name_emb) if mask is None else mask
+        h = self.skeleton(name_emb, parents, offsets, mask)
+        return self.decoder(self.quantizer.decode(codes), h, mask)

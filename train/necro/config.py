@@ -29,6 +29,7 @@ class OwOConfig:
     con: bool = True  # joint-name InfoNCE against the MiniLM name embeddings
     name_mask_prob: float = 0.15  # names hidden from node init, so Con. has work to do
     tau: float = 0.07
+    pairs: int = 256  # joint pairs per skeleton and step for Dist. and LCA
 
     def __post_init__(self):
         if self.dim % self.heads:

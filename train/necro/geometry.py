@@ -8,6 +8,7 @@ parent -1 and an identity rotation, so they never feed a real joint.
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 
@@ -35,6 +36,23 @@ def root_trajectory(theta: torch.Tensor) -> torch.Tensor:
     return torch.cumsum(theta[:, :, 0, 0:3], dim=1)
 
 
+def tree_depth(parents: torch.Tensor) -> int:
+    """The largest number of bones between a joint and its root, over a batch (B, J)."""
+    p = parents.detach().cpu().numpy()
+    depth = np.zeros(p.shape, dtype=np.int64)
+    for j in range(1, p.shape[1]):
+        par = p[:, j]
+        depth[:, j] = np.where(par >= 0, depth[np.arange(len(p)), np.maximum(par, 0)] + 1, 0)
+    return int(depth.max()) if depth.size else 0
+
+
+def _gather_joints(x: torch.Tensor, parents: torch.Tensor) -> torch.Tensor:
+    """x (B, T, J, ...) -> x at each joint's parent (the root's own row for parent -1)."""
+    idx = parents.clamp(min=0)
+    b = torch.arange(x.shape[0], device=x.device).unsqueeze(1)
+    return x.transpose(1, 2)[b, idx].transpose(1, 2)
+
+
 def forward_kinematics(
     theta: torch.Tensor, parents: torch.Tensor, offsets: torch.Tensor
 ) -> tuple[torch.Tensor, torch.Tensor]:
@@ -43,49 +61,32 @@ def forward_kinematics(
     theta (B, T, J, 9); parents (B, J) int64, root -1; offsets (B, J, 3). The root's world
     rotation is its rot6D (Theta stores the global root orientation), its position the
     integrated trajectory; joint j sits at p_parent + G_parent @ offset_j with
-    G_j = G_parent @ L_j. A loop over joints (parents precede children), each step batched.
+    G_j = G_parent @ L_j. Evaluated level by level: after k sweeps every joint at depth
+    <= k is final, so depth-many batched sweeps give the exact result. A padded joint
+    (parent -1 past index 0) stays at the root with its own rotation.
     """
     local = rot6d_to_matrix(theta[..., 3:9])  # (B, T, J, 3, 3)
-    root_pos = root_trajectory(theta)  # (B, T, 3)
-    bsz, frames, joints = theta.shape[:3]
-    batch = torch.arange(bsz, device=theta.device)
-    rots: list[torch.Tensor] = []
-    pos: list[torch.Tensor] = []
-    for j in range(joints):
-        par = parents[:, j]  # (B,)
-        is_root = par < 0
-        p = par.clamp(min=0)
-        if j == 0:
-            rots.append(local[:, :, 0])
-            pos.append(root_pos)
-            continue
-        prev_r = torch.stack(rots, dim=2)  # (B, T, j, 3, 3)
-        prev_p = torch.stack(pos, dim=2)
-        par_r = prev_r[batch, :, p]  # (B, T, 3, 3)
-        par_p = prev_p[batch, :, p]  # (B, T, 3)
-        off = offsets[:, j].unsqueeze(1).expand(bsz, frames, 3)
-        world_r = par_r @ local[:, :, j]
-        world_p = par_p + (par_r @ off.unsqueeze(-1)).squeeze(-1)
-        # A padded joint (parent -1 past index 0) stays at the root with its own rotation.
-        keep = is_root.view(bsz, 1, 1, 1)
-        world_r = torch.where(keep, local[:, :, j], world_r)
-        world_p = torch.where(keep.view(bsz, 1, 1), root_pos, world_p)
-        rots.append(world_r)
-        pos.append(world_p)
-    return torch.stack(pos, dim=2), torch.stack(rots, dim=2)
+    root_pos = root_trajectory(theta).unsqueeze(2)  # (B, T, 1, 3)
+    is_root = (parents < 0).view(parents.shape[0], 1, -1)  # (B, 1, J)
+    off = offsets.unsqueeze(1).unsqueeze(-1)  # (B, 1, J, 3, 1)
+    world = local
+    pos = root_pos.expand(-1, -1, theta.shape[2], -1)
+    for _ in range(tree_depth(parents)):
+        par_r = _gather_joints(world, parents)
+        par_p = _gather_joints(pos, parents)
+        world = torch.where(is_root.unsqueeze(-1).unsqueeze(-1), local, par_r @ local)
+        pos = torch.where(is_root.unsqueeze(-1), root_pos, par_p + (par_r @ off).squeeze(-1))
+    return pos, world
 
 
 def rest_positions(parents: torch.Tensor, offsets: torch.Tensor) -> torch.Tensor:
     """Rest-pose joint positions (B, J, 3): offsets summed down the chain, the root at 0."""
-    bsz, joints = parents.shape
-    batch = torch.arange(bsz, device=offsets.device)
-    pos = [torch.zeros(bsz, 3, dtype=offsets.dtype, device=offsets.device)]
-    for j in range(1, joints):
-        par = parents[:, j]
-        prev = torch.stack(pos, dim=1)
-        p = prev[batch, par.clamp(min=0)] + offsets[:, j]
-        pos.append(torch.where((par < 0).unsqueeze(-1), torch.zeros_like(p), p))
-    return torch.stack(pos, dim=1)
+    is_root = (parents < 0).unsqueeze(-1)
+    b = torch.arange(parents.shape[0], device=parents.device).unsqueeze(1)
+    pos = torch.zeros_like(offsets)
+    for _ in range(tree_depth(parents)):
+        pos = torch.where(is_root, torch.zeros_like(pos), pos[b, parents.clamp(min=0)] + offsets)
+    return pos
 
 
 def randomize_rest_pose(

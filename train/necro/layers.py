@@ -74,22 +74,24 @@ class Up(nn.Module):
 
     def forward(self, x):
         if self.stride > 1:
-            x = torch.repeat_interleave(x, self.stride, dim=-1)
+            # Each frame repeated `stride` times by broadcasting (repeat_interleave exports
+            # with the traced length frozen in).
+            x = (x.unsqueeze(-1) + x.new_zeros(self.stride)).flatten(-2)
         return self.conv(x)
 
 
 def over_time(x: torch.Tensor, fn) -> torch.Tensor:
     """Apply fn (B*, C, T) -> (B*, C, T') to every token of x (B, T, N, C) -> (B, T', N, C)."""
     b, t, n, c = x.shape
-    y = fn(x.permute(0, 2, 3, 1).reshape(b * n, c, t))
-    return y.reshape(b, n, c, -1).permute(0, 3, 1, 2)
+    y = fn(x.permute(0, 2, 3, 1).flatten(0, 1))  # flatten: sizes stay dynamic in ONNX
+    return y.reshape(b, n, c, y.shape[-1]).permute(0, 3, 1, 2)
 
 
 def over_joints(x: torch.Tensor, layer: Attention, mask: torch.Tensor) -> torch.Tensor:
     """Apply a joint-set attention layer at every frame: x (B, T, N, C), mask (B, N)."""
     b, t, n, c = x.shape
-    m = mask.unsqueeze(1).expand(b, t, n).reshape(b * t, n)
-    return layer(x.reshape(b * t, n, c), m).reshape(b, t, n, c)
+    m = (mask.unsqueeze(1) & torch.ones_like(x[..., 0], dtype=torch.bool)).flatten(0, 1)
+    return layer(x.flatten(0, 1), m).reshape(b, t, n, c)
 
 
 def masked_mse(a: torch.Tensor, b: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
@@ -104,7 +106,7 @@ def mlp(i: int, h: int, o: int) -> nn.Sequential:
 
 def dummy_mask(x: torch.Tensor) -> torch.Tensor:
     """An all-True (B, J) mask for x (B, ..., J, C) when none is given."""
-    return torch.ones(x.shape[0], x.shape[-2], dtype=torch.bool, device=x.device)
+    return torch.ones_like(x[..., 0], dtype=torch.bool)
 
 
 __all__ = [

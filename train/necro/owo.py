@@ -40,7 +40,7 @@ def graph(parents: torch.Tensor, offsets: torch.Tensor, mask: torch.Tensor):
     types = torch.full((bsz, joints, joints), NONE, dtype=torch.long, device=parents.device)
     types = torch.where(child_of, torch.full_like(types, TO_PARENT), types)
     types = torch.where(child_of.transpose(1, 2), torch.full_like(types, TO_CHILD), types)
-    eye = torch.eye(joints, dtype=torch.bool, device=parents.device).unsqueeze(0)
+    eye = (idx.view(-1, 1) == idx.view(1, -1)).unsqueeze(0)  # (EyeLike has no bool kernel)
     types = torch.where(eye, torch.full_like(types, SELF), types)
     to_g = torch.where(mask, TO_GLOBAL, NONE).unsqueeze(-1)  # (B, J, 1)
     from_g = torch.where(mask, FROM_GLOBAL, NONE).unsqueeze(1)  # (B, 1, J)
@@ -101,32 +101,28 @@ class OwO(nn.Module):
         self.name_mask = nn.Parameter(torch.zeros(d))
         self.global_node = nn.Parameter(torch.randn(d) * 0.02)
         self.edge_type = nn.Embedding(NONE + 1, de)
-        self.edge_init = nn.Sequential(
-            nn.Linear(2 * d + 6 * cfg.offset_freqs + 3, de), nn.GELU(), nn.Linear(de, de)
-        )
+        # An MLP on [x_i, x_j, sin(offset), offset], its first layer split by part so that
+        # it broadcasts over (i, j) (no explicit N x N expand, which would freeze N in ONNX).
+        self.edge_src = nn.Linear(d, de)
+        self.edge_dst = nn.Linear(d, de, bias=False)
+        self.edge_geo = nn.Linear(6 * cfg.offset_freqs + 3, de, bias=False)
+        self.edge_out = nn.Sequential(nn.GELU(), nn.Linear(de, de))
         self.blocks = nn.ModuleList(Block(cfg) for _ in range(cfg.blocks))
 
     def forward(self, name_emb, parents, offsets, mask=None, name_keep=None):
         b, j, _ = name_emb.shape
         if mask is None:
-            mask = torch.ones(b, j, dtype=torch.bool, device=name_emb.device)
+            mask = torch.ones_like(name_emb[..., 0], dtype=torch.bool)
         x = self.name_proj(name_emb)
         if name_keep is not None:  # hidden names (the Con. objective's masking)
             x = torch.where(name_keep.unsqueeze(-1), x, self.name_mask.expand_as(x))
-        x = torch.cat([x, self.global_node.expand(b, 1, -1)], dim=1)  # (B, N, d)
+        g = self.global_node + torch.zeros_like(x[:, :1])  # (B, 1, d)
+        x = torch.cat([x, g], dim=1)  # (B, N, d)
         types, vec = graph(parents, offsets, mask)
         adj = types != NONE
-        n = j + 1
-        feats = torch.cat(
-            [
-                x.unsqueeze(2).expand(b, n, n, -1),
-                x.unsqueeze(1).expand(b, n, n, -1),
-                sinusoidal(vec, self.cfg.offset_freqs),
-                vec,
-            ],
-            dim=-1,
-        )
-        e = self.edge_init(feats) + self.edge_type(types)
+        geo = torch.cat([sinusoidal(vec, self.cfg.offset_freqs), vec], dim=-1)
+        first = self.edge_src(x).unsqueeze(2) + self.edge_dst(x).unsqueeze(1) + self.edge_geo(geo)
+        e = self.edge_out(first) + self.edge_type(types)
         for blk in self.blocks:
             x, e = blk(x, e, adj)
         return x[:, :j], x[:, j]
@@ -157,7 +153,7 @@ def tree_from_lca(lca: np.ndarray) -> np.ndarray:
     joint that is the LCA of itself with every other; the other joints split into the root's
     child subtrees (i, j share one iff LCA(i, j) != root); each subtree recurses, its own
     root's parent being the root. On a noisy (predicted) matrix the root is the joint that is
-    most often its own pairs' LCA, and subtrees are joined transitively."""
+    most often its own pairs' LCA, and two joints share a subtree when they agree on most others."""
     j = lca.shape[0]
     parents = np.full(j, -1, dtype=np.int64)
 
@@ -167,7 +163,16 @@ def tree_from_lca(lca: np.ndarray) -> np.ndarray:
         root = nodes[int(np.argmax(score))]
         parents[root] = parent
         rest = [n for n in nodes if n != root]
-        group = {n: n for n in rest}
+        if not rest:
+            return
+        # Same subtree iff LCA != root. Two joints of one subtree have the same row of this
+        # relation, so a pair is joined only when its rows agree on >= 3/4 of the joints:
+        # exact on a true LCA matrix, and one wrong entry does not merge two subtrees.
+        same = lca[np.ix_(rest, rest)] != root
+        np.fill_diagonal(same, True)
+        agree = (same[:, None, :] == same[None, :, :]).mean(-1) >= 0.75
+        link = same & same.T & agree
+        group = list(range(len(rest)))
 
         def find(a):
             while group[a] != a:
@@ -175,13 +180,11 @@ def tree_from_lca(lca: np.ndarray) -> np.ndarray:
                 a = group[a]
             return a
 
-        for ai, a in enumerate(rest):
-            for b in rest[ai + 1 :]:
-                if lca[a, b] != root:
-                    group[find(a)] = find(b)
+        for a, b in zip(*np.nonzero(np.triu(link, 1)), strict=True):
+            group[find(a)] = find(b)
         subtrees: dict[int, list[int]] = {}
-        for n in rest:
-            subtrees.setdefault(find(n), []).append(n)
+        for k, n in enumerate(rest):
+            subtrees.setdefault(find(k), []).append(n)
         for s in subtrees.values():
             solve(s, root)
 
@@ -213,14 +216,14 @@ class PretextHeads(nn.Module):
         """Predicted rest p_j - p_i for every pair (B, J, J, 3)."""
         return self.dist_out(self.dist_a(h).unsqueeze(2) + self.dist_b(h).unsqueeze(1))
 
-    def lca_logits(self, h):
-        """(B, J, J, J): over joints m, how likely m is LCA(i, j); symmetric in (i, j)."""
-        q = (
-            self.lca_q(h.unsqueeze(2) * h.unsqueeze(1))
-            + self.lca_qs(h).unsqueeze(2)
-            + self.lca_qs(h).unsqueeze(1)
-        )
-        return torch.einsum("bijc,bmc->bijm", q, self.lca_k(h)) / math.sqrt(h.shape[-1])
+    def lca_logits(self, h, hi=None, hj=None):
+        """Over joints m, how likely m is LCA(i, j), symmetric in (i, j): for every pair
+        (B, J, J, J), or for given pair rows hi, hj (B, P, d) -> (B, P, J)."""
+        if hi is None:
+            hi, hj = h.unsqueeze(2), h.unsqueeze(1)
+        q = self.lca_q(hi * hj) + self.lca_qs(hi) + self.lca_qs(hj)
+        k = self.lca_k(h)
+        return torch.einsum("b...c,bmc->b...m", q, k) / math.sqrt(h.shape[-1])
 
     def name_vectors(self, h):
         """Joint embeddings in the MiniLM space, L2-normalized (B, J, 384)."""
@@ -234,16 +237,21 @@ class PretextHeads(nn.Module):
             valid = mask & (parents >= 0)
             err = (self.offsets(h, parents) - batch["offsets"]).pow(2).sum(-1)
             out["offset"] = (err * valid).sum() / valid.sum().clamp(min=1)
-        pair = mask.unsqueeze(2) & mask.unsqueeze(1)
+        # Dist. and LCA on `pairs` random pairs per skeleton (all J^2 pairs cost J^3 for LCA).
+        b = h.shape[0]
+        n = mask.sum(1, keepdim=True)  # real joints come first
+        i = (torch.rand(b, cfg.pairs, device=h.device) * n).long()
+        j = (torch.rand(b, cfg.pairs, device=h.device) * n).long()
+        rows = torch.arange(b, device=h.device).unsqueeze(1)
+        hi, hj = h[rows, i], h[rows, j]
         if cfg.dist:
             rest = rest_positions(parents, batch["offsets"])
-            target = rest.unsqueeze(1) - rest.unsqueeze(2)  # p_j - p_i
-            err = (self.pair_offsets(h) - target).pow(2).sum(-1)
-            out["dist"] = (err * pair).sum() / pair.sum().clamp(min=1)
+            target = rest[rows, j] - rest[rows, i]
+            pred = self.dist_out(self.dist_a(hi) + self.dist_b(hj))
+            out["dist"] = (pred - target).pow(2).sum(-1).mean()
         if cfg.lca:
-            logits = self.lca_logits(h).masked_fill(~mask.view(mask.shape[0], 1, 1, -1), -1e9)
-            ce = F.cross_entropy(logits.flatten(0, 2), batch["lca"].flatten(), reduction="none")
-            out["lca"] = (ce * pair.flatten()).sum() / pair.sum().clamp(min=1)
+            logits = self.lca_logits(h, hi, hj).masked_fill(~mask.unsqueeze(1), -1e9)
+            out["lca"] = F.cross_entropy(logits.flatten(0, 1), batch["lca"][rows, i, j].flatten())
         if cfg.con:
             z = self.name_vectors(h)[mask]  # (M, 384)
             names = batch["name_emb"][mask]  # (M, 384), unit vectors

@@ -78,7 +78,7 @@ class ResidualVQ(nn.Module):
 
     def encode(self, z: torch.Tensor) -> torch.Tensor:
         """z (..., D) -> codes (..., R) int64."""
-        flat = z.reshape(-1, z.shape[-1])
+        flat = z.flatten(0, -2)
         residual = flat
         codes = []
         for book in self.books:
@@ -96,7 +96,7 @@ class ResidualVQ(nn.Module):
 
     def forward(self, z: torch.Tensor):
         """Training path: (straight-through quantized z, codes, commitment loss, perplexity)."""
-        flat = z.reshape(-1, z.shape[-1])
+        flat = z.flatten(0, -2)
         residual = flat.detach()
         quant = torch.zeros_like(flat)
         codes = []

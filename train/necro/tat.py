@@ -32,9 +32,8 @@ class _Block(nn.Module):
 
 
 def _with_virtual(x, token, mask):
-    b, t = x.shape[:2]
-    v = token.expand(b, t, 1, -1)
-    m = torch.cat([mask, torch.ones(b, 1, dtype=torch.bool, device=mask.device)], 1)
+    v = token + torch.zeros_like(x[:, :, :1])  # (B, T, 1, d); broadcasts, no frozen sizes
+    m = torch.cat([mask, torch.ones_like(mask[:, :1])], 1)
     return torch.cat([x, v], 2), m
 
 
@@ -68,10 +67,9 @@ class TATDecoder(nn.Module):
 
     def forward(self, zq, h, mask):
         # zq (B, T/r, d), h (B, J, do) of the TARGET skeleton, mask (B, J) -> (B, T, J, 9)
-        b, t = zq.shape[:2]
-        x = self.skel(h).unsqueeze(1).expand(b, t, -1, -1)
+        x = self.skel(h).unsqueeze(1) + torch.zeros_like(zq[:, :, None, :1])  # (B, T/r, J, d)
         x = torch.cat([x, self.inp(zq).unsqueeze(2)], 2)  # the virtual joint last
-        m = torch.cat([mask, torch.ones(b, 1, dtype=torch.bool, device=mask.device)], 1)
+        m = torch.cat([mask, torch.ones_like(mask[:, :1])], 1)
         for blk in self.blocks:
             for layer in blk.joints:
                 x = over_joints(x, layer, m)

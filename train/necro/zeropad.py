@@ -45,7 +45,7 @@ class ZeroPad(nn.Module):
         # dynamic J (a pad whose width depends on J does not trace).
         place = self.layout[:j]  # (J, Jmax)
         x = torch.einsum("btjc,jk->btkc", theta, place)  # (B, T, Jmax, 9), zeros beyond J
-        return self.enc(self.inp(x.reshape(b, t, -1).transpose(1, 2))).transpose(1, 2)
+        return self.enc(self.inp(x.flatten(2).transpose(1, 2))).transpose(1, 2)
 
     def _theta(self, zq, joints):
         y = self.out(self.dec(zq.transpose(1, 2))).transpose(1, 2)  # (B, T, Jmax*9)

@@ -189,16 +189,31 @@ def _paper_optim() -> OptimConfig:
 
 
 def named(name: str) -> RunConfig:
-    """The config called `name` (see NAMES)."""
+    """The config called `name` (see NAMES), or read from `name` when it is a .json file."""
+    if name.endswith(".json"):
+        import json
+        from pathlib import Path
+
+        try:
+            return RunConfig.from_dict(json.loads(Path(name).read_text()))
+        except (OSError, ValueError, TypeError) as e:
+            raise ValueError(f"{name}: not a config file ({e})") from e
     if name not in NAMES:
         raise ValueError(f"unknown config {name!r}; known: {', '.join(sorted(NAMES))}")
     return NAMES[name]()
+
+
+def _rest_pose_prob(kind: str) -> float:
+    # The zero-pad baseline sees no skeleton, so a randomized rest pose would give one
+    # motion many Thetas it cannot tell apart: it trains on the data as built.
+    return 0.0 if kind == "zeropad" else 0.5
 
 
 def _small(kind: str, name: str, qtype: str = "rvq", depth: int = 6) -> RunConfig:
     return RunConfig(
         name=name,
         kind=kind,
+        rest_pose_prob=_rest_pose_prob(kind),
         quantizer=QuantizerConfig(type=qtype, depth=depth, codebook_size=512),
         optim=OptimConfig(iters=6000, batch_size=16, lr=5e-4, lr_min=5e-5, warmup=100),
         owo_optim=OptimConfig(iters=1500, batch_size=16, lr=5e-4, lr_min=5e-5, warmup=50),
@@ -209,6 +224,7 @@ def _paper(kind: str, name: str, qtype: str = "rvq", depth: int = 6) -> RunConfi
     return RunConfig(
         name=name,
         kind=kind,
+        rest_pose_prob=_rest_pose_prob(kind),
         owo=_paper_owo(),
         tat=_paper_tat(),
         quantizer=QuantizerConfig(type=qtype, depth=depth, codebook_size=1024),

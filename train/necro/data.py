@@ -13,7 +13,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import pyarrow as pa
 import pyarrow.parquet as pq
 import torch
 
@@ -54,10 +53,6 @@ class Clip:
     @property
     def frames(self) -> int:
         return self.theta.shape[0]
-
-
-def _strings(col: pa.ChunkedArray) -> list:
-    return col.to_pylist()
 
 
 def read_skeletons(data: Path) -> dict[str, Skeleton]:
@@ -102,14 +97,13 @@ def read_clips(data: Path, splits: tuple[str, ...] | None = None) -> list[Clip]:
     for name in shards:
         path = data / name
         table = pq.read_table(path, columns=cols)
-        if splits is not None:
-            keep = np.isin(np.asarray(_strings(table.column("split"))), splits)
-            table = table.filter(pa.array(keep))
         theta_col = table.column("theta").combine_chunks()
         flat = theta_col.values.to_numpy(zero_copy_only=False).astype(np.float32)
         bounds = theta_col.offsets.to_numpy()
         meta = table.drop(["theta"]).to_pylist()
         for i, r in enumerate(meta):
+            if splits is not None and r["split"] not in splits:
+                continue  # (pyarrow's filter has no kernel for polars' string_view columns)
             t = flat[bounds[i] : bounds[i + 1]]
             frames = r["frames"]
             if frames <= 0 or t.size % (frames * 9):

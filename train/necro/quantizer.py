@@ -4,7 +4,7 @@ over squared distances) and the code -> vector gather export to ONNX.
 VQ-VAE (van den Oord et al. 2017): codebooks updated by exponential moving averages of the
 assigned vectors, a commitment loss beta * |z - sg(q)|^2, the straight-through estimator.
 RVQ (SoundStream, Zeghidour et al. 2021): stage r quantizes the residual left by stages < r.
-Dead codes (no use for a while) are reset to random inputs of the batch.
+Codes used less than once per step (EMA) are reset to random inputs of the batch.
 """
 
 from __future__ import annotations
@@ -55,7 +55,10 @@ class Codebook(nn.Module):
         n = self.ema_count.sum()
         smoothed = (self.ema_count + 1e-5) / (n + self.embed.shape[0] * 1e-5) * n  # Laplace
         self.embed.copy_(self.ema_sum / smoothed.unsqueeze(1))
-        dead = self.ema_count < 1e-3
+        # A code whose EMA usage falls below one vector per step is restarted on a random
+        # input of the batch (the "reset" of MoMask's EMA quantizer); without it a few codes
+        # take every input and the rest never move.
+        dead = self.ema_count < 1.0
         if dead.any():
             pick = torch.randint(0, x.shape[0], (int(dead.sum()),), device=x.device)
             fresh = x[pick]

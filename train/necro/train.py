@@ -347,7 +347,14 @@ def train(
     dist = Dist()
     out.mkdir(parents=True, exist_ok=True)
     ckpt = out / "ckpt.pt"
-    state = {"config": cfg.to_dict(), "stage": "owo", "step": 0, "history": {}, "extra": {}}
+    state = {
+        "config": cfg.to_dict(),
+        "stage": "owo",
+        "step": 0,
+        "history": {},
+        "extra": {},
+        "data": str(data),
+    }
     if ckpt.exists():
         saved = torch.load(ckpt, map_location="cpu", weights_only=False)
         if saved["config"] != cfg.to_dict():
@@ -386,6 +393,8 @@ def train(
             save_atomic({k: v for k, v in state.items() if k != "modules"}, ckpt)
     if cfg.kind == "owo":
         state["stage"] = "done"
+    if cfg.kind == "zeropad" and state["stage"] == "owo":
+        state["stage"] = "main"  # the baseline has no OwO
     if state["stage"] == "main":
         model = build_main(cfg, corpus, state["extra"])
         if hasattr(model, "owo"):
@@ -430,9 +439,9 @@ def train(
         save_atomic({k: v for k, v in state.items() if k != "modules"}, ckpt)
         plot_losses(state["history"], out / "loss-curve.png")
     if dump_replicas:
-        flat = torch.cat(
-            [p.detach().flatten().cpu() for m in state["modules"].values() for p in m.parameters()]
-        )
+        # Parameters and buffers (the EMA codebooks) of every module, in a fixed order.
+        tensors = [t for m in state["modules"].values() for t in m.state_dict().values()]
+        flat = torch.cat([t.detach().float().flatten().cpu() for t in tensors])
         torch.save(flat, out / f"replica-{dist.rank}.pt")
     dist.barrier()
     if dist.world > 1:
@@ -440,11 +449,23 @@ def train(
     return state
 
 
+def hardware() -> str:
+    if torch.cuda.is_available():
+        return f"{torch.cuda.get_device_name()} ({torch.cuda.device_count()} GPU)"
+    return f"CPU, {os.cpu_count()} cores, {torch.get_num_threads()} torch threads"
+
+
 def summarize(cfg: RunConfig, corpus: Corpus, state: dict) -> dict:
     """Losses at the start and end of each stage, wall time and held-out diagnostics."""
     from .report import owo_report, tokenizer_report
 
-    s = {"config": cfg.name, "seconds": round(state.get("seconds", 0.0), 1), "stages": {}}
+    s = {
+        "config": cfg.name,
+        "seconds": round(state.get("seconds", 0.0), 1),
+        "stages": {},
+        "hardware": hardware(),
+        "data": state.get("data"),
+    }
     for name, rows in state["history"].items():
         if rows:
             s["stages"][name] = {"steps": rows[-1]["step"], "first": rows[0], "last": rows[-1]}
@@ -466,6 +487,8 @@ def parse_overrides(cfg: RunConfig, args) -> RunConfig:
     if args.owo_iters is not None:
         d["owo_optim"]["iters"] = args.owo_iters
         d["owo_optim"]["warmup"] = min(d["owo_optim"]["warmup"], max(1, args.owo_iters // 10))
+    if args.log_every is not None:
+        d["log_every"] = args.log_every
     if args.batch_size is not None:
         d["optim"]["batch_size"] = d["owo_optim"]["batch_size"] = args.batch_size
     return RunConfig.from_dict(d)
@@ -489,7 +512,12 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--iters", type=int, help="override optim.iters (main stage)")
     ap.add_argument("--owo-iters", type=int, help="override owo_optim.iters")
     ap.add_argument("--batch-size", type=int, help="override both stages' batch size")
-    ap.add_argument("--threads", type=int, help="torch CPU threads")
+    ap.add_argument(
+        "--threads",
+        type=int,
+        help="torch CPU threads (1 is fastest on a machine shared with others)",
+    )
+    ap.add_argument("--log-every", type=int, help="override log_every (steps per loss row)")
     ap.add_argument(
         "--dump-replicas",
         action="store_true",

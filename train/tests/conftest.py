@@ -1,4 +1,4 @@
-"""Shared fixtures: 2 threads at most (the CI machine has 2 cores), the dev data when present."""
+"""Shared fixtures: one torch thread (the CI machine has 2 shared cores), the dev data when present."""
 
 import os
 from pathlib import Path
@@ -7,7 +7,7 @@ import pytest
 import torch
 
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
-torch.set_num_threads(2)
+torch.set_num_threads(1)  # 1: fastest on a shared CPU
 
 REPO = Path(__file__).resolve().parents[2]
 

@@ -1,0 +1,102 @@
+"""The dataset over real shards (the dev build), and the evaluator's labels."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from necro import data as D
+from necro.labels import CMU_INDEX, label, read_cmu_index
+
+CORPUS = Path("/work/shared/data")
+
+
+@pytest.fixture(scope="module")
+def shards(data_dir):
+    return D.read_skeletons(data_dir), D.read_clips(data_dir)
+
+
+def test_read_shards(shards, data_dir):
+    skeletons, clips = shards
+    import json
+
+    manifest = json.loads((data_dir / "manifest.json").read_text())
+    assert len(clips) == manifest["clips"] and len(skeletons) == manifest["skeletons"]
+    for c in clips[:50]:
+        s = skeletons[c.skeleton]
+        assert c.theta.shape == (c.frames, s.joints, 9)
+        assert np.all(c.theta[0, 0, 0:3] == 0)  # no displacement at frame 0
+        assert np.all(c.theta[:, 1:, 0:3] == 0)  # only the root carries displacement
+        # rot6D columns are unit vectors
+        np.testing.assert_allclose(np.linalg.norm(c.theta[..., 3:6], axis=-1), 1, atol=1e-4)
+    assert {c.split for c in clips} <= {"train", "val", "test"}
+    assert [c.id for c in D.read_clips(data_dir, ("test",))] == [
+        c.id for c in clips if c.split == "test"
+    ]
+
+
+def test_skeleton_splits_hold_out_test_only_skeletons(shards):
+    skeletons, clips = shards
+    split = D.skeleton_splits(skeletons, clips)
+    test = {h for h, s in split.items() if s == "test"}
+    assert test, "the dev build has skeletons seen only in test clips"
+    assert not test & {c.skeleton for c in clips if c.split == "train"}
+
+
+def test_windows_and_buckets(shards):
+    skeletons, clips = shards
+    windows = D.make_windows(clips, 64, 4)
+    assert all(w.length % 4 == 0 and w.length <= 64 for w in windows)
+    assert all(w.start + w.length <= clips[w.clip].frames for w in windows)
+    joints = [clips[w.clip].theta.shape[1] for w in windows]
+    s0 = D.BucketBatches(windows, joints, 8, seed=1, rank=0, world=2)
+    s1 = D.BucketBatches(windows, joints, 8, seed=1, rank=1, world=2)
+    b0, b1 = s0.epoch(0), s1.epoch(0)
+    assert len(b0) == len(b1) and not {tuple(b) for b in b0} & {tuple(b) for b in b1}
+    assert b0 != s0.epoch(1)
+    for b in b0[:20]:
+        assert len({windows[i].length for i in b}) == 1
+        assert len({joints[i] // 8 for i in b}) == 1
+
+
+def test_motion_batch_pads_joints(shards):
+    skeletons, clips = shards
+    # Two clips with different joint counts, windows of one length.
+    a = next(i for i, c in enumerate(clips) if c.theta.shape[1] < 30 and c.frames >= 32)
+    b = next(i for i, c in enumerate(clips) if c.theta.shape[1] > 40 and c.frames >= 32)
+    for s in skeletons.values():
+        s.name_embeddings = np.ones((s.joints, 384), dtype=np.float32)
+    batch = D.motion_batch(clips, skeletons, [D.Window(a, 3, 32), D.Window(b, 0, 32)])
+    ja, jb = clips[a].theta.shape[1], clips[b].theta.shape[1]
+    assert batch["theta"].shape == (2, 32, jb, 9)
+    assert batch["mask"][0].sum() == ja and batch["mask"][1].all()
+    assert (batch["parents"][0, ja:] == -1).all()
+    torch.testing.assert_close(batch["theta"][0, 1:, :ja], torch.from_numpy(clips[a].theta[4:35]))
+    assert (batch["theta"][0, 0, 0, 0:3] == 0).all()
+    pad = batch["theta"][0, :, ja:]
+    assert (pad[..., 3:9] == torch.tensor([1.0, 0, 0, 0, 1, 0])).all()
+
+
+def test_labels_from_file_names():
+    assert label("human/bandai/x/dataset-2_walk-turn-left_elderly_002.bvh", {}) == (
+        "walk turn left, elderly"
+    )
+    assert label("nonhuman/labrador/data/raw_mocap_data/dog_jump_002.bvh", {}) == "a dog jump"
+    assert label("nonhuman/labrador/data/raw_mocap_data/dog_quad_walkrun_005.bvh", {}) == (
+        "a dog walk and run"
+    )
+    assert label("nonhuman/mann_dog/MotionCapture/D1_ex03_KAN02_014.bvh", {}) is None
+    cmu = {(9, 2): "run"}
+    assert label("human/cmu/cmu_cgspeed_przestr/data/09/09_02.bvh", cmu) == "run"
+    assert label("human/fixtures/pybvh/bvh_data/cmu_12_01_walk.bvh", {(12, 1): "walk"}) == "walk"
+    assert label("human/opencollar/res/anims/poses/kneel.bvh", cmu) is None
+
+
+def test_cmu_index():
+    path = CORPUS / CMU_INDEX
+    if not path.exists():
+        pytest.skip(f"SKIPPED: no CMU index at {path}")
+    cmu = read_cmu_index(path)
+    assert len(cmu) > 2000
+    assert cmu[(1, 2)] == "playground - climb"

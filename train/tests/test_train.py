@@ -1,0 +1,114 @@
+"""The trainer on the dev shards with a tiny config: losses fall, checkpoints resume, and
+under torchrun (2 CPU processes, gloo) the replicas agree."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+import pytest
+import torch
+
+from necro import data as D
+from necro import train as T
+from necro.config import EvaluatorConfig, OptimConfig, OwOConfig, QuantizerConfig, RunConfig
+from necro.config import TATConfig
+from necro.text_encoder import EmbeddingCache
+
+
+def tiny(kind="nec", iters=6, owo_iters=3):
+    return RunConfig(
+        name=f"tiny-{kind}", kind=kind,
+        owo=OwOConfig(dim=16, blocks=1, heads=2, edge_dim=8, pairs=32),
+        tat=TATConfig(dim=16, blocks=2, conv_layers=1, transformer_layers=1, heads=2,
+                      strides=[2, 1], window=16),
+        quantizer=QuantizerConfig(type="rvq", depth=2, codebook_size=16),
+        evaluator=EvaluatorConfig(dim=16, hidden=16, transformer_layers=1, heads=2, window=16),
+        optim=OptimConfig(iters=iters, batch_size=4, lr=1e-3, lr_min=1e-4, warmup=1),
+        owo_optim=OptimConfig(iters=owo_iters, batch_size=4, lr=1e-3, lr_min=1e-4, warmup=1),
+        log_every=1, ckpt_every=2,
+    )  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def name_cache(data_dir, tmp_path_factory):
+    """The name embeddings of the dev skeletons, computed once for all runs here."""
+    path = tmp_path_factory.mktemp("cache") / "names.npz"
+    skeletons = D.read_skeletons(data_dir)
+    D.attach_name_embeddings(skeletons, EmbeddingCache(path))
+    return path
+
+
+def seeded(out, name_cache):
+    (out / "cache").mkdir(parents=True, exist_ok=True)
+    shutil.copy(name_cache, out / "cache" / "names.npz")
+    return out
+
+
+def test_train_then_resume(data_dir, name_cache, tmp_path, monkeypatch):
+    out = seeded(tmp_path / "run", name_cache)
+    cfg = tiny("nec")
+    real = D.motion_batch
+    calls = {"n": 0}
+
+    def dies_at_step_5(*a, **k):
+        calls["n"] += 1
+        if calls["n"] == 5:
+            raise KeyboardInterrupt("simulated crash")
+        return real(*a, **k)
+
+    monkeypatch.setattr(D, "motion_batch", dies_at_step_5)
+    with pytest.raises(KeyboardInterrupt):
+        T.train(cfg, data_dir, out)
+    saved = torch.load(out / "ckpt.pt", weights_only=False)
+    assert saved["stage"] == "main" and saved["step"] == 4  # the last checkpoint (every 2)
+    assert not list(out.glob("*.tmp"))
+    monkeypatch.setattr(D, "motion_batch", real)
+    state = T.train(cfg, data_dir, out)
+    assert state["stage"] == "done" and state["step"] == 6
+    steps = [r["step"] for r in state["history"]["main"]]
+    assert steps[-2:] == [5, 6]  # resumed at step 4, not from 0
+    assert (out / "loss-curve.png").stat().st_size > 1000
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["test"]) == {"human", "quadruped"}
+    assert summary["owo_test"]["skeletons"] >= 1
+    # Another config in the same folder is refused.
+    with pytest.raises(ValueError, match="another config"):
+        T.train(tiny("nec", iters=7), data_dir, out)
+
+
+def test_ddp_two_cpu_processes_agree(data_dir, name_cache, tmp_path):
+    out = seeded(tmp_path / "ddp", name_cache)
+    cfg_file = tmp_path / "tiny.json"
+    cfg_file.write_text(json.dumps(tiny("nec", iters=3, owo_iters=2).to_dict()))
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "CUDA_VISIBLE_DEVICES": ""}
+    cmd = [
+        sys.executable,
+        "-m",
+        "torch.distributed.run",
+        "--nproc_per_node",
+        "2",
+        "--master_port",
+        "29617",
+        "-m",
+        "necro.train",
+        "--config",
+        str(cfg_file),
+        "--data",
+        str(data_dir),
+        "--out",
+        str(out),
+        "--threads",
+        "1",
+        "--dump-replicas",
+    ]
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+    r0, r1 = torch.load(out / "replica-0.pt"), torch.load(out / "replica-1.pt")
+    assert r0.numel() > 1000
+    torch.testing.assert_close(r0, r1, atol=1e-6, rtol=0)
+    state = torch.load(out / "ckpt.pt", weights_only=False)
+    assert state["stage"] == "done"
+    # The ranks trained on different batches: the loss rows average both.
+    assert len(state["history"]["main"]) == 3

@@ -1,6 +1,13 @@
-"""Shared fixtures: one torch thread (the CI machine has 2 shared cores), the dev data when present."""
+"""Shared fixtures: one torch thread (CI has 2 shared cores); a uvu dataset folder.
+
+The dataset is $UVU_DEV_DATA, else /work/dev-data, else one built here by the repo's own
+`target/debug/uvu build --source bvh --input ../shared/data --pipeline pipelines/dev.toml`
+(.ci/run builds the binary first). Without any of these the data tests skip, saying so,
+except under CI, where that is an error.
+"""
 
 import os
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -10,10 +17,10 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 torch.set_num_threads(1)  # 1: fastest on a shared CPU
 
 REPO = Path(__file__).resolve().parents[2]
+CORPUS = REPO.parent / "shared" / "data"
 
 
-def dev_data() -> Path | None:
-    """A uvu dataset folder: $UVU_DEV_DATA, else /work/dev-data, else None."""
+def _given() -> Path | None:
     for p in (os.environ.get("UVU_DEV_DATA"), "/work/dev-data"):
         if p and (Path(p) / "skeletons.parquet").exists():
             return Path(p)
@@ -21,8 +28,19 @@ def dev_data() -> Path | None:
 
 
 @pytest.fixture(scope="session")
-def data_dir() -> Path:
-    d = dev_data()
-    if d is None:
-        pytest.skip("SKIPPED: no uvu dataset (set UVU_DEV_DATA to a `uvu build` output folder)")
-    return d
+def data_dir(tmp_path_factory) -> Path:
+    given = _given()
+    if given is not None:
+        return given
+    uvu = REPO / "target" / "debug" / "uvu"
+    if uvu.exists() and CORPUS.exists():
+        out = tmp_path_factory.mktemp("dev-data")
+        subprocess.run(
+            [str(uvu), "build", "--source", "bvh", "--input", str(CORPUS), "--pipeline",
+             str(REPO / "pipelines" / "dev.toml"), "--out", str(out)],
+            check=True, capture_output=True,
+        )  # fmt: skip
+        return out
+    msg = f"no uvu dataset: set UVU_DEV_DATA, or build {uvu} and provide {CORPUS}"
+    assert os.environ.get("CI") is None, f"CI must have the dev data ({msg})"
+    pytest.skip(f"SKIPPED: {msg}")

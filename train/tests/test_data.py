@@ -1,15 +1,12 @@
 """The dataset over real shards (the dev build), and the evaluator's labels."""
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 import torch
+from conftest import CORPUS
 
 from necro import data as D
 from necro.labels import CMU_INDEX, label, read_cmu_index
-
-CORPUS = Path("/work/shared/data")
 
 
 @pytest.fixture(scope="module")

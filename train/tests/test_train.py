@@ -12,8 +12,14 @@ import torch
 
 from necro import data as D
 from necro import train as T
-from necro.config import EvaluatorConfig, OptimConfig, OwOConfig, QuantizerConfig, RunConfig
-from necro.config import TATConfig
+from necro.config import (
+    EvaluatorConfig,
+    OptimConfig,
+    OwOConfig,
+    QuantizerConfig,
+    RunConfig,
+    TATConfig,
+)
 from necro.text_encoder import EmbeddingCache
 
 

@@ -215,8 +215,16 @@ def _small(kind: str, name: str, qtype: str = "rvq", depth: int = 6) -> RunConfi
         kind=kind,
         rest_pose_prob=_rest_pose_prob(kind),
         quantizer=QuantizerConfig(type=qtype, depth=depth, codebook_size=512),
-        optim=OptimConfig(iters=6000, batch_size=16, lr=5e-4, lr_min=5e-5, warmup=100),
-        owo_optim=OptimConfig(iters=1500, batch_size=16, lr=5e-4, lr_min=5e-5, warmup=50),
+        # Sized for about 60 minutes on the 2-core CPU with --threads 1 (smoke runs: OwO
+        # ~0.6 it/s, TAT ~0.7 it/s at batch 16; the evaluator ~4x faster).
+        optim=OptimConfig(
+            iters=4000 if kind == "evaluator" else 1800,
+            batch_size=16,
+            lr=5e-4,
+            lr_min=5e-5,
+            warmup=100,
+        ),
+        owo_optim=OptimConfig(iters=600, batch_size=16, lr=5e-4, lr_min=5e-5, warmup=50),
     )
 
 

@@ -18,6 +18,8 @@ from .layers import Attention, ResNet1D, Up, down_conv, dummy_mask, mlp, over_jo
 from .owo import OwO
 from .quantizer import ResidualVQ
 
+IDENTITY = torch.tensor([0.0, 0, 0, 1, 0, 0, 0, 1, 0])  # a Theta row: no motion, no rotation
+
 
 class _Block(nn.Module):
     def __init__(self, cfg: TATConfig, stride: int, up: bool):
@@ -64,6 +66,7 @@ class TATDecoder(nn.Module):
         self.inp = nn.Linear(cfg.dim, cfg.dim)
         self.blocks = nn.ModuleList(_Block(cfg, s, up=True) for s in reversed(cfg.strides))
         self.out = mlp(cfg.dim, cfg.dim, 9)
+        self.register_buffer("identity", IDENTITY, persistent=False)
 
     def forward(self, zq, h, mask):
         # zq (B, T/r, d), h (B, J, do) of the TARGET skeleton, mask (B, J) -> (B, T, J, 9)
@@ -74,7 +77,9 @@ class TATDecoder(nn.Module):
             for layer in blk.joints:
                 x = over_joints(x, layer, m)
             x = over_time(x, blk.time)
-        return self.out(x[:, :, :-1])
+        # Predicted as a change from the identity rotation (rot6D [1, 0, 0, 0, 1, 0]), so an
+        # untrained decoder starts at the rest pose rather than at random rotations.
+        return self.out(x[:, :, :-1]) + self.identity
 
 
 class NEC(nn.Module):

@@ -265,6 +265,13 @@ def window_batches(corpus, clips, cfg, dist, step, window, multiple, extra=None)
 # ---------------------------------------------------------------- the loop
 
 
+class Paused(Exception):
+    """The wall-clock budget (--max-minutes) ran out; the state is checkpointed."""
+
+
+DEADLINE = {"at": None}  # time.time() after which a stage checkpoints and stops
+
+
 def run_stage(name, module, params, optim_cfg, batches, state, out, cfg, dist, unused=False):
     """Train `module` (forward(batch) -> losses) from state['step'] to optim_cfg.iters."""
     device = dist.device
@@ -319,6 +326,13 @@ def run_stage(name, module, params, optim_cfg, batches, state, out, cfg, dist, u
         bar.update(1)
         if step % cfg.ckpt_every == 0 and step < optim_cfg.iters:
             checkpoint()
+        if DEADLINE["at"] is not None and step < optim_cfg.iters:
+            late = torch.tensor(float(time.time() > DEADLINE["at"]))
+            if dist.mean(late) > 0:  # every rank stops at the same step
+                bar.close()
+                state["seconds"] = state.get("seconds", 0.0) + time.time() - t_start
+                checkpoint()
+                raise Paused(f"{cfg.name}: stage {name} paused at step {step}; rerun to resume")
     bar.close()
     state["seconds"] = state.get("seconds", 0.0) + time.time() - t_start
     state.update(stage_done=name)
@@ -519,6 +533,11 @@ def main(argv: list[str] | None = None) -> None:
     )
     ap.add_argument("--log-every", type=int, help="override log_every (steps per loss row)")
     ap.add_argument(
+        "--max-minutes",
+        type=float,
+        help="stop, checkpointed, after this much wall time (exit 3); rerun to resume",
+    )
+    ap.add_argument(
         "--dump-replicas",
         action="store_true",
         help="write each rank's parameters to OUT/replica-RANK.pt (the DDP test)",
@@ -528,7 +547,13 @@ def main(argv: list[str] | None = None) -> None:
         torch.set_num_threads(args.threads)
     cfg = parse_overrides(named(args.config), args)
     corpus = args.corpus if args.corpus.exists() else None
-    state = train(cfg, args.data, args.out, corpus, args.dump_replicas)
+    if args.max_minutes is not None:
+        DEADLINE["at"] = time.time() + 60 * args.max_minutes
+    try:
+        state = train(cfg, args.data, args.out, corpus, args.dump_replicas)
+    except Paused as e:
+        print(e)
+        raise SystemExit(3) from None
     if "summary" in state:
         print(json.dumps(state["summary"], indent=2))
 

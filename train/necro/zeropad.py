@@ -13,6 +13,7 @@ from torch import nn
 from .config import QuantizerConfig, TATConfig
 from .layers import ResNet1D, Up, down_conv
 from .quantizer import ResidualVQ
+from .tat import IDENTITY
 
 
 class ZeroPad(nn.Module):
@@ -20,6 +21,7 @@ class ZeroPad(nn.Module):
         super().__init__()
         self.max_joints = max_joints
         self.register_buffer("layout", torch.eye(max_joints), persistent=False)
+        self.register_buffer("identity", IDENTITY, persistent=False)
         self.downsample = tat.downsample
         d = tat.dim
         self.inp = nn.Conv1d(9 * max_joints, d, 3, padding=1)
@@ -49,7 +51,8 @@ class ZeroPad(nn.Module):
 
     def _theta(self, zq, joints):
         y = self.out(self.dec(zq.transpose(1, 2))).transpose(1, 2)  # (B, T, Jmax*9)
-        return y.reshape(y.shape[0], y.shape[1], self.max_joints, 9)[:, :, :joints]
+        y = y.reshape(y.shape[0], y.shape[1], self.max_joints, 9)[:, :, :joints]
+        return y + self.identity  # a change from the identity rotation, as TAT's decoder
 
     def forward(self, theta, src, dst=None):
         """Same signature as NEC.forward; the skeletons give only J."""

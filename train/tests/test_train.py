@@ -118,3 +118,29 @@ def test_ddp_two_cpu_processes_agree(data_dir, name_cache, tmp_path):
     assert state["stage"] == "done"
     # The ranks trained on different batches: the loss rows average both.
     assert len(state["history"]["main"]) == 3
+
+
+def test_max_minutes_pauses_with_a_checkpoint(data_dir, name_cache, tmp_path):
+    out = seeded(tmp_path / "paused", name_cache)
+    cfg_file = tmp_path / "tiny.json"
+    cfg_file.write_text(json.dumps(tiny("zeropad", iters=500).to_dict()))
+    cmd = [
+        sys.executable,
+        "-m",
+        "necro.train",
+        "--config",
+        str(cfg_file),
+        "--data",
+        str(data_dir),
+        "--out",
+        str(out),
+        "--threads",
+        "1",
+        "--max-minutes",
+        "0.05",
+    ]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 3, done.stderr[-2000:]
+    assert "paused at step" in done.stdout
+    state = torch.load(out / "ckpt.pt", weights_only=False)
+    assert state["stage"] == "main" and 0 < state["step"] < 500

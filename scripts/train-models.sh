@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# Trains (or resumes) the three shipped small models on a dataset folder and exports each
+# finished one to models/NAME: the NEC RVQ-6 tokenizer, the zero-pad baseline (same
+# quantizer, iterations and batch) and the evaluator. Each `train` call stops, checkpointed,
+# after MAX_MINUTES (default 60) of wall time; rerun this script to go on.
+#   bash scripts/train-models.sh [DATA]        (DATA defaults to /work/dev-data)
+set -uo pipefail
+cd "$(dirname "$0")/.."
+data="${1:-/work/dev-data}"
+minutes="${MAX_MINUTES:-60}"
+py=.venv/bin/python
+for pair in nec-rvq6:small-nec-rvq6 zeropad-rvq6:small-zeropad-rvq6 evaluator:small-evaluator; do
+    name="${pair%%:*}"
+    config="${pair#*:}"
+    $py -m necro.train --config "$config" --data "$data" --out "runs/$name" --threads 1 \
+        --max-minutes "$minutes"
+    rc=$?
+    if [ $rc -eq 3 ]; then
+        echo "runs/$name: paused (rerun to resume)"
+        continue
+    elif [ $rc -ne 0 ]; then
+        echo "runs/$name: failed (exit $rc)" >&2
+        exit $rc
+    fi
+    $py -m necro.export "runs/$name" --out "models/$name" --default || exit $?
+done

@@ -97,3 +97,21 @@ def test_cmu_index():
     cmu = read_cmu_index(path)
     assert len(cmu) > 2000
     assert cmu[(1, 2)] == "playground - climb"
+
+
+def test_rest_pose_randomization_on_real_clips(shards):
+    from necro.geometry import forward_kinematics, randomize_rest_pose
+
+    skeletons, clips = shards
+    picked = [next(c for c in clips if c.subset == s and c.frames >= 40)
+              for s in ("human", "quadruped")]  # fmt: skip
+    for c in picked:
+        s = skeletons[c.skeleton]
+        theta = torch.from_numpy(c.theta[:40]).double().unsqueeze(0)
+        parents = torch.from_numpy(s.parents).unsqueeze(0)
+        offsets = torch.from_numpy(s.offsets).double().unsqueeze(0)
+        new_theta, new_off = randomize_rest_pose(theta, parents, offsets, torch.tensor([17]))
+        before, _ = forward_kinematics(theta, parents, offsets)
+        after, _ = forward_kinematics(new_theta, parents, new_off)
+        torch.testing.assert_close(after, before, atol=1e-9, rtol=0)
+        assert (new_off - offsets).abs().max() > 1e-3, c.id

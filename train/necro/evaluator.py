@@ -30,6 +30,7 @@ class MotionTower(nn.Module):
         self.virtual = nn.Parameter(torch.randn(d) * 0.02)
         self.joints = nn.ModuleList(Attention(d, cfg.heads) for _ in range(cfg.transformer_layers))
         self.time = nn.Sequential(down_conv(d, 2), ResNet1D(d, 1), down_conv(d, 2), ResNet1D(d, 1))
+        self.norm = nn.LayerNorm(d)
         self.out = nn.Linear(d, cfg.dim)
 
     def forward(self, theta, h, mask):
@@ -40,7 +41,12 @@ class MotionTower(nn.Module):
         m = torch.cat([mask, torch.ones_like(mask[:, :1])], 1)
         for layer in self.joints:
             x = over_joints(x, layer, m)
-        y = self.time(x[:, :, -1].transpose(1, 2)).mean(-1)  # (B, d)
+        # Pool the joints (masked mean, the virtual joint included) rather than take the
+        # virtual joint alone: with it alone, the untrained tower gave nearly one embedding
+        # for every clip (spread 3e-4) and the contrastive loss stayed at chance.
+        w = m.to(x.dtype).view(m.shape[0], 1, -1, 1)
+        pooled = (x * w).sum(2) / w.sum(2)  # (B, T, d)
+        y = self.norm(self.time(pooled.transpose(1, 2)).mean(-1))  # (B, d)
         return F.normalize(self.out(y), dim=-1)
 
 
@@ -48,10 +54,13 @@ class TextTower(nn.Module):
     def __init__(self, cfg: EvaluatorConfig):
         super().__init__()
         self.net = mlp(TEXT_DIM, 2 * cfg.dim, cfg.dim)
+        # The mean MiniLM embedding of the training labels, subtracted first: the labels
+        # share a large common direction that otherwise maps them all to one point.
+        self.register_buffer("center", torch.zeros(TEXT_DIM))
 
     def forward(self, text_emb):
         # text_emb (B, 384) MiniLM -> (B, dim), unit length
-        return F.normalize(self.net(text_emb), dim=-1)
+        return F.normalize(self.net(F.normalize(text_emb - self.center, dim=-1)), dim=-1)
 
 
 class Evaluator(nn.Module):

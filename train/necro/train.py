@@ -427,6 +427,8 @@ def train(
             texts = [labels[i] for i in keep]
             vocab = sorted(set(texts))
             emb = torch.from_numpy(EmbeddingCache(out / "cache" / "labels.npz").get(vocab))
+            if state["step"] == 0:
+                model.text.center.copy_(emb.mean(0))
             ids = {t: i for i, t in enumerate(vocab)}
             clip_label = [ids[t] for t in texts]
             state["extra"]["labels"] = {"clips": len(train_clips), "distinct": len(vocab)}

@@ -195,8 +195,13 @@ class BucketBatches:
     shuffled per epoch with a seed; under DDP each rank takes every world-th batch, all
     ranks the same number."""
 
-    def __init__(self, windows, joint_counts, batch_size, seed=0, rank=0, world=1, bucket=8):
+    def __init__(
+        self, windows, joint_counts, batch_size, seed=0, rank=0, world=1, bucket=8, min_size=1
+    ):
         self.windows = windows
+        # Batches smaller than min_size are dropped (the evaluator asks for 2: one window
+        # gives a contrastive loss nothing to contrast).
+        self.min_size = min_size
         self.batch_size = batch_size
         self.seed, self.rank, self.world = seed, rank, world
         groups: dict[tuple[int, int], list[int]] = {}
@@ -210,7 +215,8 @@ class BucketBatches:
         for g in self.groups:
             g = g[:]
             rng.shuffle(g)
-            batches += [g[i : i + self.batch_size] for i in range(0, len(g), self.batch_size)]
+            cut = [g[i : i + self.batch_size] for i in range(0, len(g), self.batch_size)]
+            batches += [c for c in cut if len(c) >= self.min_size]
         rng.shuffle(batches)
         n = len(batches) // self.world * self.world
         return batches[self.rank : n : self.world]

@@ -245,7 +245,13 @@ def window_batches(corpus, clips, cfg, dist, step, window, multiple, extra=None)
     windows = D.make_windows(clips, window, multiple)
     joints = [clips[w.clip].theta.shape[1] for w in windows]
     sampler = D.BucketBatches(
-        windows, joints, cfg.optim.batch_size, cfg.seed, dist.rank, dist.world
+        windows,
+        joints,
+        cfg.optim.batch_size,
+        cfg.seed,
+        dist.rank,
+        dist.world,
+        min_size=2 if extra is not None else 1,  # the evaluator contrasts within a batch
     )
     per_epoch = max(1, len(sampler.epoch(0)))
     epoch, skip = divmod(step, per_epoch)

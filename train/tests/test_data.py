@@ -52,6 +52,11 @@ def test_windows_and_buckets(shards):
     b0, b1 = s0.epoch(0), s1.epoch(0)
     assert len(b0) == len(b1) and not {tuple(b) for b in b0} & {tuple(b) for b in b1}
     assert b0 != s0.epoch(1)
+    covered = sorted(i for b in D.BucketBatches(windows, joints, 8).epoch(0) for i in b)
+    assert covered == list(range(len(windows)))  # one process, one epoch: every window once
+    singles = [b for b in D.BucketBatches(windows, joints, 8).epoch(0) if len(b) == 1]
+    assert singles, "the dev data has buckets of one window"
+    assert all(len(b) >= 2 for b in D.BucketBatches(windows, joints, 8, min_size=2).epoch(0))
     for b in b0[:20]:
         assert len({windows[i].length for i in b}) == 1
         assert len({joints[i] // 8 for i in b}) == 1

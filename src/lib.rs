@@ -13,6 +13,7 @@ pub mod features;
 pub mod ingest;
 pub mod kinematics;
 pub mod metrics;
+pub mod model;
 pub mod motion;
 pub mod pipeline;
 pub mod rotation;

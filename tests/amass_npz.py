@@ -5,6 +5,7 @@ SciPy (Rotation.from_rotvec) compute the joint positions that UvU's clips must m
 
     python amass_npz.py write DIR        writes the synthetic files listed in FILES
     python amass_npz.py fk CHECK.json    compares UvU's positions with SciPy's FK
+    python amass_npz.py folder DIR N     a HumanML3D folder of N npz files (for benchmarks)
 
 The SMPL body offsets below are figures from momask-codes' template.bvh (the same public
 template UvU embeds), written out again here in SMPL joint order.
@@ -119,5 +120,24 @@ def fk(check_path):
         sys.exit(f"FK mismatch: {err} >= {check['tolerance']}")
 
 
+def folder(root, n):
+    """DIR/amass/B/NAME_poses.npz (n files, 10 s at 120 fps each), index.csv with one row
+    per file (frames 0..180 of the 200 at 20 fps), train/val/test.txt."""
+    root = pathlib.Path(root)
+    rows, split = [], {"train": [], "val": [], "test": []}
+    for i in range(int(n)):
+        poses, trans = motion(1200, 156, i)
+        rel = f"B{i // 50}/take{i:05d}_poses"
+        save(root / "amass" / f"{rel}.npz", poses=poses, trans=trans, betas=np.zeros(16),
+             mocap_framerate=np.array(120.0), gender=np.array("female", dtype="<U6"))
+        rows.append(f"./pose_data/{rel}.npy,0,180,{i:06d}.npy")
+        s = ["train", "train", "train", "val", "test"][i % 5]
+        split[s] += [f"{i:06d}", f"M{i:06d}"]
+    (root / "index.csv").write_text("source_path,start_frame,end_frame,new_name\n"
+                                    + "\n".join(rows) + "\n")
+    for s, names in split.items():
+        (root / f"{s}.txt").write_text("\n".join(names) + "\n")
+
+
 if __name__ == "__main__":
-    {"write": write, "fk": fk}[sys.argv[1]](sys.argv[2])
+    {"write": write, "fk": fk, "folder": folder}[sys.argv[1]](*sys.argv[2:])

@@ -5,12 +5,14 @@
 //! and its channel values); [`rotation`] and [`kinematics`] hold the geometry;
 //! [`features`] turns a motion into the paper's Theta and back.
 
+pub mod augment;
 pub mod build;
 pub mod clean;
 pub mod dataset;
 pub mod features;
 pub mod ingest;
 pub mod kinematics;
+pub mod metrics;
 pub mod motion;
 pub mod pipeline;
 pub mod rotation;

@@ -245,6 +245,7 @@ fn a_synthetic_amass_clip_matches_scipy_forward_kinematics() {
         ("humanml3d/000000#0", "amass/KIT/3/walk_poses.npz", 6, 10, 40),
         ("humanml3d/000000#1", "amass/KIT/3/walk_poses.npz", 6, 50, 30),
         ("humanml3d/000002#0", "amass/MPI_HDM05/dg/jump_poses.npz", 3, 65, 35),
+        ("humanml3d/M000000#1", "amass/KIT/3/walk_poses.npz", 6, 50, 30),
     ] {
         let row = rows.iter().find(|r| r.id == id).unwrap_or_else(|| panic!("{id}"));
         assert_eq!((row.frames, row.joints, row.fps), (frames, 22, 20.0), "{id}");
@@ -265,6 +266,7 @@ fn a_synthetic_amass_clip_matches_scipy_forward_kinematics() {
             "names": motion.skeleton.names,
             "positions": positions,
             "tolerance": 1e-5,
+            "mirrored": id.contains("/M"),
         });
         let path = out.path().join("check.json");
         std::fs::write(&path, check.to_string()).unwrap();
@@ -344,4 +346,20 @@ fn every_index_row_and_npz_is_accounted_for() {
         ["a person walks forward.", "then turns right."]
     );
     assert!(texts("humanml3d/000000#0").is_empty());
+    // Mirrored copies: every clip has one, in the split the split files give it, with
+    // the captions' sides swapped (no M caption file here).
+    for name in ["000000", "000001", "000002"] {
+        assert_eq!(clip_ids(&format!("M{name}")).len(), clip_ids(name).len(), "M{name}");
+    }
+    assert_eq!(clip_ids("M000007").len(), 0);
+    assert_eq!(split("humanml3d/M000000#0"), "train");
+    assert_eq!(split("humanml3d/M000001#0"), "test");
+    assert_eq!(
+        texts("humanml3d/M000001#0"),
+        ["a person walks forward.", "the person raises the right hand."]
+    );
+    assert_eq!(
+        texts("humanml3d/M000001#1"),
+        ["a person walks forward.", "then turns left."]
+    );
 }

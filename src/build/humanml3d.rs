@@ -9,8 +9,8 @@
 //!
 //! The inputs are the AMASS files found plus those the index names (found or not), and,
 //! for HumanAct12 rows, their `pose_data/...` path. Each index row becomes a clip
-//! `humanml3d/NAME#W` (and its mirrored copy `humanml3d/MNAME#W`) or a reject whose
-//! reason starts with `NAME: `: no such file, not AMASS (HumanAct12), an empty frame range,
+//! `humanml3d/NAME#W` and its mirrored copy `humanml3d/MNAME#W` (by canonical left/right
+//! names, [`crate::augment::mirror`]), or a reject whose reason starts with `NAME: `: no such file, not AMASS (HumanAct12), an empty frame range,
 //! not in the split files, too short. An AMASS file that no row names is rejected "not in
 //! index.csv": HumanML3D's split and captions do not cover it.
 
@@ -222,6 +222,43 @@ fn add_row(
         texts: &texts,
     };
     add_windows(&clip, &meta, pipeline, result);
+    // HumanML3D's mirrored copy `M` + name: its own split entry where listed (the real
+    // split files list every one, in its source's split), its own caption file where
+    // present, else the source's captions with left and right swapped.
+    let name = format!("M{}", row.name);
+    let prefix = format!("{name}: ");
+    let mirrored = match crate::augment::mirror(&clip) {
+        Ok(m) => m.clip,
+        Err(why) => {
+            result.reject(rel, "mirror", format!("{prefix}{why}"));
+            return;
+        }
+    };
+    let split = ctx.splits.get(&name).copied().unwrap_or(split);
+    let captions = match captions(ctx, &name) {
+        Ok(c) if !c.is_empty() => c,
+        Ok(_) => captions
+            .iter()
+            .map(|c| Caption {
+                text: h3d::swap_sides(&c.text),
+                tokens: h3d::swap_sides(&c.tokens),
+                ..c.clone()
+            })
+            .collect(),
+        Err(why) => {
+            result.reject(rel, "read", format!("{prefix}{why}"));
+            return;
+        }
+    };
+    let texts = |s: usize, n: usize| h3d::window_texts(&captions, mirrored.frames, s, n);
+    let meta = ClipMeta {
+        name: &name,
+        split,
+        reason_prefix: &prefix,
+        texts: &texts,
+        ..meta
+    };
+    add_windows(&mirrored, &meta, pipeline, result);
 }
 
 /// The captions of clip `name` (none when it has no caption file).

@@ -1,7 +1,10 @@
 //! Shared helpers for the integration tests.
 #![allow(dead_code)]
 
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
+
+use uvu::shards::{self, MotionRow, SkeletonRow};
 
 /// The development corpus, `../shared/data` beside the repository, when it is there.
 /// Tests that need it call this and return early (with a message) when it is absent.
@@ -41,4 +44,50 @@ pub fn sample(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("samples")
         .join(name)
+}
+
+/// The skeletons of a dataset folder by hash.
+pub fn skeletons(dir: &Path) -> HashMap<String, SkeletonRow> {
+    shards::read_skeletons(&dir.join("skeletons.parquet"))
+        .unwrap()
+        .into_iter()
+        .map(|s| (s.skeleton.clone(), s))
+        .collect()
+}
+
+/// Every clip of a dataset folder, in shard order.
+pub fn motions(dir: &Path) -> Vec<MotionRow> {
+    uvu::dataset::motion_shards(dir)
+        .unwrap()
+        .iter()
+        .flat_map(|p| shards::read_motions(p).unwrap())
+        .collect()
+}
+
+/// The project's Python (`.venv/bin/python`, made by .ci/run, or `UVU_PYTHON`) when it can
+/// import every module of `modules`. Absent, the caller skips, except under CI (`CI` set),
+/// where it fails: CI installs them.
+pub fn python(modules: &[&str]) -> Option<PathBuf> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let candidate = std::env::var_os("UVU_PYTHON")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| root.join(".venv/bin/python"));
+    let import = format!("import {}", modules.join(", "));
+    let ok = std::process::Command::new(&candidate)
+        .args(["-c", &import])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if ok {
+        return Some(candidate);
+    }
+    assert!(
+        std::env::var_os("CI").is_none(),
+        "CI must have a Python with {modules:?} at {} (.ci/run installs it)",
+        candidate.display()
+    );
+    eprintln!(
+        "SKIPPED: no Python with {modules:?} at {} (run .ci/run once)",
+        candidate.display()
+    );
+    None
 }

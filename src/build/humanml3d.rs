@@ -197,7 +197,7 @@ fn add_row(
             return;
         }
     };
-    let captions = match captions(ctx, &row.name) {
+    let captions = match read_captions(ctx, &row.name) {
         Ok(c) => c,
         Err(why) => {
             result.reject(rel, "read", format!("{prefix}{why}"));
@@ -235,7 +235,7 @@ fn add_row(
         }
     };
     let split = ctx.splits.get(&name).copied().unwrap_or(split);
-    let captions = match captions(ctx, &name) {
+    let captions = match read_captions(ctx, &name) {
         Ok(c) if !c.is_empty() => c,
         Ok(_) => captions
             .iter()
@@ -262,7 +262,7 @@ fn add_row(
 }
 
 /// The captions of clip `name` (none when it has no caption file).
-fn captions(ctx: &Context, name: &str) -> Result<Vec<Caption>, String> {
+fn read_captions(ctx: &Context, name: &str) -> Result<Vec<Caption>, String> {
     let path = ctx.texts.join(format!("{name}.txt"));
     match std::fs::read_to_string(&path) {
         Ok(text) => h3d::parse_captions(&text, &path.display().to_string()).map_err(|e| e.to_string()),

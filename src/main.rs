@@ -177,11 +177,7 @@ fn main() -> ExitCode {
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Info { file, json } => info(&file, json),
-        Command::Convert {
-            input,
-            output,
-            fps,
-        } => convert(&input, &output, fps),
+        Command::Convert { input, output, fps } => convert(&input, &output, fps),
         Command::Build {
             source,
             input,

@@ -184,8 +184,10 @@ impl LoadedPipeline {
     /// The built-in pipeline of a source kind (`humanml3d`; the BVH one otherwise).
     pub fn builtin_for(source: &str) -> LoadedPipeline {
         match source {
-            "humanml3d" => Self::parse(BUILTIN_HUMANML3D, "builtin:pipelines/humanml3d.toml".into())
-                .expect("the built-in pipeline is valid"),
+            "humanml3d" => {
+                Self::parse(BUILTIN_HUMANML3D, "builtin:pipelines/humanml3d.toml".into())
+                    .expect("the built-in pipeline is valid")
+            }
             _ => Self::builtin(),
         }
     }

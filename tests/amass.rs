@@ -51,7 +51,12 @@ fn run_ok(cmd: &mut Command) -> Output {
 fn synthetic() -> Option<(tempfile::TempDir, PathBuf)> {
     let python = python()?;
     let dir = tempfile::tempdir().unwrap();
-    run_ok(Command::new(&python).arg(script()).arg("write").arg(dir.path()));
+    run_ok(
+        Command::new(&python)
+            .arg(script())
+            .arg("write")
+            .arg(dir.path()),
+    );
     Some((dir, python))
 }
 
@@ -69,11 +74,17 @@ fn both_gender_encodings_smplx_and_float32_read() {
         amass::parse(&std::fs::read(&path).unwrap(), name).unwrap()
     };
     let u6 = read("smplh_u6.npz");
-    assert_eq!((u6.gender.as_str(), u6.pose_dim, u6.frames()), ("male", 156, 600));
+    assert_eq!(
+        (u6.gender.as_str(), u6.pose_dim, u6.frames()),
+        ("male", 156, 600)
+    );
     assert_eq!((u6.fps, u6.betas.len()), (120.0, 16));
     let s6 = read("smplh_s6.npz");
     assert_eq!(s6.gender, "female");
-    assert_eq!(s6.poses, u6.poses, "stored and deflated members read the same");
+    assert_eq!(
+        s6.poses, u6.poses,
+        "stored and deflated members read the same"
+    );
     let x = read("smplx.npz");
     assert_eq!((x.pose_dim, x.fps, x.model()), (165, 60.0, "SMPL-X"));
     assert_eq!(x.gender, "neutral");
@@ -95,9 +106,17 @@ fn bad_files_are_errors_that_name_the_file_and_the_key() {
     for (name, key, what) in [
         ("missing_trans.npz", "trans", "missing"),
         ("wrong_shape.npz", "poses", "shape [600, 100]"),
-        ("nan.npz", "poses", "non-finite value NaN at row 7, column 5"),
+        (
+            "nan.npz",
+            "poses",
+            "non-finite value NaN at row 7, column 5",
+        ),
     ] {
-        let out = uvu().arg("info").arg(dir.path().join(name)).output().unwrap();
+        let out = uvu()
+            .arg("info")
+            .arg(dir.path().join(name))
+            .output()
+            .unwrap();
         assert!(!out.status.success(), "{name}");
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(
@@ -128,7 +147,14 @@ fn info_and_convert_read_npz() {
     run_ok(uvu().arg("convert").arg(&npz).arg("-o").arg(&bvh));
     let back = uvu::ingest::bvh::read_file(&bvh).unwrap().motion;
     assert_eq!((back.frames, back.fps_nominal()), (600, 120.0));
-    run_ok(uvu().arg("convert").arg(&npz).arg("-o").arg(&bvh).args(["--fps", "20"]));
+    run_ok(
+        uvu()
+            .arg("convert")
+            .arg(&npz)
+            .arg("-o")
+            .arg(&bvh)
+            .args(["--fps", "20"]),
+    );
     let back = uvu::ingest::bvh::read_file(&bvh).unwrap().motion;
     assert_eq!((back.frames, back.fps_nominal()), (100, 20.0));
     // The written BVH has the same world positions as the npz read directly.
@@ -242,13 +268,44 @@ fn a_synthetic_amass_clip_matches_scipy_forward_kinematics() {
     // 000000: walk frames 10..80 at 20 fps (every 6th of 120 fps), windows of 40: 40 + 30.
     // 000002: jump, after HDM05's 60-frame trim 40 frames are left, 5.. gives 35.
     for (id, npz, step, first, frames) in [
-        ("humanml3d/000000#0", "amass/KIT/3/walk_poses.npz", 6, 10, 40),
-        ("humanml3d/000000#1", "amass/KIT/3/walk_poses.npz", 6, 50, 30),
-        ("humanml3d/000002#0", "amass/MPI_HDM05/dg/jump_poses.npz", 3, 65, 35),
-        ("humanml3d/M000000#1", "amass/KIT/3/walk_poses.npz", 6, 50, 30),
+        (
+            "humanml3d/000000#0",
+            "amass/KIT/3/walk_poses.npz",
+            6,
+            10,
+            40,
+        ),
+        (
+            "humanml3d/000000#1",
+            "amass/KIT/3/walk_poses.npz",
+            6,
+            50,
+            30,
+        ),
+        (
+            "humanml3d/000002#0",
+            "amass/MPI_HDM05/dg/jump_poses.npz",
+            3,
+            65,
+            35,
+        ),
+        (
+            "humanml3d/M000000#1",
+            "amass/KIT/3/walk_poses.npz",
+            6,
+            50,
+            30,
+        ),
     ] {
-        let row = rows.iter().find(|r| r.id == id).unwrap_or_else(|| panic!("{id}"));
-        assert_eq!((row.frames, row.joints, row.fps), (frames, 22, 20.0), "{id}");
+        let row = rows
+            .iter()
+            .find(|r| r.id == id)
+            .unwrap_or_else(|| panic!("{id}"));
+        assert_eq!(
+            (row.frames, row.joints, row.fps),
+            (frames, 22, 20.0),
+            "{id}"
+        );
         assert_eq!(row.raw_start_frame, first * step, "{id}");
         assert_eq!(row.raw_path, npz);
         let motion = uvu::dataset::export_clip(out.path(), id, false).unwrap();
@@ -270,7 +327,12 @@ fn a_synthetic_amass_clip_matches_scipy_forward_kinematics() {
         });
         let path = out.path().join("check.json");
         std::fs::write(&path, check.to_string()).unwrap();
-        let fk = run_ok(Command::new(&folder.python).arg(script()).arg("fk").arg(&path));
+        let fk = run_ok(
+            Command::new(&folder.python)
+                .arg(script())
+                .arg("fk")
+                .arg(&path),
+        );
         eprintln!("{id}: {}", String::from_utf8_lossy(&fk.stdout).trim());
     }
 }
@@ -304,16 +366,27 @@ fn every_index_row_and_npz_is_accounted_for() {
         ("000003", 0, "read 000003: not an AMASS file"),
         ("000004", 0, "read 000004: amass/KIT/9/absent_poses.npz:"),
         ("000005", 0, "window 000005: too short: 5 frames"),
-        ("000006", 0, "index 000006: frames 120..200 select nothing of 100 frames"),
+        (
+            "000006",
+            0,
+            "index 000006: frames 120..200 select nothing of 100 frames",
+        ),
         ("000007", 0, "split 000007: not in HumanML3D's split files"),
-        ("000008", 0, "read 000008: amass/CMU/01/broken_poses.npz: key `poses`: non-finite"),
+        (
+            "000008",
+            0,
+            "read 000008: amass/CMU/01/broken_poses.npz: key `poses`: non-finite",
+        ),
     ] {
         assert_eq!(clip_ids(name).len(), clips, "{name}: {:?}", clip_ids(name));
         let why = rejected(name);
         if reject.is_empty() {
             assert!(why.is_empty(), "{name}: {why:?}");
         } else {
-            assert!(why.len() == 1 && why[0].starts_with(reject), "{name}: {why:?}");
+            assert!(
+                why.len() == 1 && why[0].starts_with(reject),
+                "{name}: {why:?}"
+            );
         }
     }
     let unlisted: Vec<&uvu::shards::RejectRow> = rejects
@@ -335,7 +408,10 @@ fn every_index_row_and_npz_is_accounted_for() {
     let texts = |id: &str| rows.iter().find(|r| r.id == id).unwrap().texts.clone();
     assert_eq!(
         texts("humanml3d/000001#0"),
-        ["a person walks forward.", "the person raises the left hand."]
+        [
+            "a person walks forward.",
+            "the person raises the left hand."
+        ]
     );
     assert_eq!(
         texts("humanml3d/000001#1"),
@@ -349,14 +425,21 @@ fn every_index_row_and_npz_is_accounted_for() {
     // Mirrored copies: every clip has one, in the split the split files give it, with
     // the captions' sides swapped (no M caption file here).
     for name in ["000000", "000001", "000002"] {
-        assert_eq!(clip_ids(&format!("M{name}")).len(), clip_ids(name).len(), "M{name}");
+        assert_eq!(
+            clip_ids(&format!("M{name}")).len(),
+            clip_ids(name).len(),
+            "M{name}"
+        );
     }
     assert_eq!(clip_ids("M000007").len(), 0);
     assert_eq!(split("humanml3d/M000000#0"), "train");
     assert_eq!(split("humanml3d/M000001#0"), "test");
     assert_eq!(
         texts("humanml3d/M000001#0"),
-        ["a person walks forward.", "the person raises the right hand."]
+        [
+            "a person walks forward.",
+            "the person raises the right hand."
+        ]
     );
     assert_eq!(
         texts("humanml3d/M000001#1"),

@@ -117,7 +117,11 @@ pub fn add_windows(clip: &Clip, meta: &ClipMeta, pipeline: &Pipeline, result: &m
         .unmapped
         .extend(clip.unmapped.iter().map(|&j| clip.names[j].clone()));
     match window::cut(clip, pipeline.window, pipeline.min_frames) {
-        Err(why) => result.reject(meta.rel, "window", format!("{}{}", meta.reason_prefix, why.0)),
+        Err(why) => result.reject(
+            meta.rel,
+            "window",
+            format!("{}{}", meta.reason_prefix, why.0),
+        ),
         Ok((windows, dropped)) => {
             result.tail_frames_dropped += dropped as u64;
             for (w, c) in windows.iter().enumerate() {

@@ -144,11 +144,10 @@ pub fn process(input: &Path, rel: &str, ctx: &Context, pipeline: &Pipeline) -> F
             return result;
         }
     };
-    let motion = amass::parse(&bytes, rel)
-        .and_then(|file| {
-            let step = amass::frame_step(file.fps, pipeline.fps).unwrap_or(1);
-            amass::to_motion(&file, Some(pipeline.fps), rel).map(|(m, _)| (m, step))
-        });
+    let motion = amass::parse(&bytes, rel).and_then(|file| {
+        let step = amass::frame_step(file.fps, pipeline.fps).unwrap_or(1);
+        amass::to_motion(&file, Some(pipeline.fps), rel).map(|(m, _)| (m, step))
+    });
     let (motion, step) = match motion {
         Ok(m) => m,
         Err(e) => {
@@ -175,7 +174,11 @@ fn add_row(
 ) {
     let prefix = format!("{}: ", row.name);
     let Some(split) = ctx.splits.get(&row.name).copied() else {
-        result.reject(rel, "split", format!("{prefix}not in HumanML3D's split files"));
+        result.reject(
+            rel,
+            "split",
+            format!("{prefix}not in HumanML3D's split files"),
+        );
         return;
     };
     let trim = h3d::trim_frames(&row.source_path);
@@ -265,7 +268,9 @@ fn add_row(
 fn read_captions(ctx: &Context, name: &str) -> Result<Vec<Caption>, String> {
     let path = ctx.texts.join(format!("{name}.txt"));
     match std::fs::read_to_string(&path) {
-        Ok(text) => h3d::parse_captions(&text, &path.display().to_string()).map_err(|e| e.to_string()),
+        Ok(text) => {
+            h3d::parse_captions(&text, &path.display().to_string()).map_err(|e| e.to_string())
+        }
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Vec::new()),
         Err(e) => Err(format!("{}: {e}", path.display())),
     }

@@ -115,7 +115,11 @@ impl AmassFile {
     /// The body model the pose layout belongs to.
     #[must_use]
     pub fn model(&self) -> &'static str {
-        if self.pose_dim == 165 { "SMPL-X" } else { "SMPL-H" }
+        if self.pose_dim == 165 {
+            "SMPL-X"
+        } else {
+            "SMPL-H"
+        }
     }
 }
 
@@ -141,7 +145,8 @@ pub fn parse(bytes: &[u8], path: &str) -> Result<AmassFile, AmassError> {
         key: key.into(),
         message,
     };
-    let poses = numbers(&mut zip, path, "poses")?.ok_or_else(|| key_err("poses", "missing".into()))?;
+    let poses =
+        numbers(&mut zip, path, "poses")?.ok_or_else(|| key_err("poses", "missing".into()))?;
     let pose_dim = match poses.shape[..] {
         [_, d] if d == 156 || d == 165 => d as usize,
         _ => {
@@ -155,30 +160,46 @@ pub fn parse(bytes: &[u8], path: &str) -> Result<AmassFile, AmassError> {
         }
     };
     let frames = poses.shape[0] as usize;
-    let trans = numbers(&mut zip, path, "trans")?.ok_or_else(|| key_err("trans", "missing".into()))?;
+    let trans =
+        numbers(&mut zip, path, "trans")?.ok_or_else(|| key_err("trans", "missing".into()))?;
     if trans.shape != [frames as u64, 3] {
         return Err(key_err(
             "trans",
-            format!("shape {:?}, expected ({frames}, 3) as poses has {frames} frames", trans.shape),
+            format!(
+                "shape {:?}, expected ({frames}, 3) as poses has {frames} frames",
+                trans.shape
+            ),
         ));
     }
-    let betas = numbers(&mut zip, path, "betas")?.ok_or_else(|| key_err("betas", "missing".into()))?;
+    let betas =
+        numbers(&mut zip, path, "betas")?.ok_or_else(|| key_err("betas", "missing".into()))?;
     if betas.shape.len() > 1 {
-        return Err(key_err("betas", format!("shape {:?}, expected (B,)", betas.shape)));
+        return Err(key_err(
+            "betas",
+            format!("shape {:?}, expected (B,)", betas.shape),
+        ));
     }
     let (rate_key, rate) = match numbers(&mut zip, path, "mocap_framerate")? {
         Some(r) => ("mocap_framerate", r),
         None => (
             "mocap_frame_rate",
             numbers(&mut zip, path, "mocap_frame_rate")?.ok_or_else(|| {
-                key_err("mocap_framerate", "missing (and no mocap_frame_rate either)".into())
+                key_err(
+                    "mocap_framerate",
+                    "missing (and no mocap_frame_rate either)".into(),
+                )
             })?,
         ),
     };
     let fps = match rate.values[..] {
         [f] if f > 0.0 => f,
         [f] => return Err(key_err(rate_key, format!("{f} is not a frame rate > 0"))),
-        _ => return Err(key_err(rate_key, format!("shape {:?}, expected one number", rate.shape))),
+        _ => {
+            return Err(key_err(
+                rate_key,
+                format!("shape {:?}, expected one number", rate.shape),
+            ));
+        }
     };
     let gender = gender(&mut zip, path)?;
     Ok(AmassFile {
@@ -245,7 +266,10 @@ fn numbers(
     let shape = npy.shape().to_vec();
     let fortran = npy.order() == npyz::Order::Fortran;
     let npyz::DType::Plain(ty) = npy.dtype() else {
-        return Err(err(format!("dtype {}, expected numbers", npy.dtype().descr())));
+        return Err(err(format!(
+            "dtype {}, expected numbers",
+            npy.dtype().descr()
+        )));
     };
     let values: Vec<f64> = match (ty.type_char(), ty.size_field()) {
         (npyz::TypeChar::Float, 8) => npy.into_vec::<f64>(),
@@ -315,7 +339,10 @@ pub fn smpl_skeleton() -> Skeleton {
         .collect();
     Skeleton {
         names: SMPL_BODY.iter().map(|(n, _, _)| n.to_string()).collect(),
-        offsets: SMPL_BODY.iter().map(|(_, _, o)| DVec3::from_array(*o)).collect(),
+        offsets: SMPL_BODY
+            .iter()
+            .map(|(_, _, o)| DVec3::from_array(*o))
+            .collect(),
         channels: (0..BODY_JOINTS)
             .map(|j| {
                 let pos = if j == 0 { &pos[..] } else { &[][..] };
@@ -435,7 +462,12 @@ mod tests {
     fn the_smpl_skeleton_has_22_joints_parents_first() {
         let s = smpl_skeleton();
         assert_eq!(s.len(), 22);
-        assert!(s.parents.iter().enumerate().all(|(j, p)| p.is_none_or(|p| p < j)));
+        assert!(
+            s.parents
+                .iter()
+                .enumerate()
+                .all(|(j, p)| p.is_none_or(|p| p < j))
+        );
         assert_eq!(s.end_sites.len(), 5);
         assert_eq!(s.channel_count(), 3 + 22 * 3);
     }

@@ -298,7 +298,10 @@ mod tests {
             Some("KIT/3/kick_high_left02_poses.npz")
         );
         assert_eq!(amass_path(&rows[1].source_path), None);
-        let bad = parse_index("source_path,start_frame,end_frame,new_name\na,b,1,x.npy\n", "i.csv");
+        let bad = parse_index(
+            "source_path,start_frame,end_frame,new_name\na,b,1,x.npy\n",
+            "i.csv",
+        );
         assert_eq!(
             bad.unwrap_err().to_string(),
             "i.csv: line 2: start_frame \"b\" is not an integer"

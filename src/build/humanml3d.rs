@@ -10,8 +10,9 @@
 //! The inputs are the AMASS files found plus those the index names (found or not), and,
 //! for HumanAct12 rows, their `pose_data/...` path. Each index row becomes a clip
 //! `humanml3d/NAME#W` and its mirrored copy `humanml3d/MNAME#W` (by canonical left/right
-//! names, [`crate::augment::mirror`]), or a reject whose reason starts with `NAME: `: no such file, not AMASS (HumanAct12), an empty frame range,
-//! not in the split files, too short. An AMASS file that no row names is rejected "not in
+//! names, [`crate::augment::mirror()`]), or a reject whose reason starts with `NAME: `:
+//! no such file, not AMASS (HumanAct12), an empty frame range, not in the split files,
+//! too short. An AMASS file that no row names is rejected "not in
 //! index.csv": HumanML3D's split and captions do not cover it.
 
 use std::collections::{BTreeMap, BTreeSet, HashMap};

@@ -487,10 +487,10 @@ fn read(path: &Path, fps: Option<f64>) -> Result<(&'static str, bvh::BvhFile)> {
         .extension()
         .and_then(|e| e.to_str())
         .map(str::to_ascii_lowercase);
-    if let Some(f) = fps {
-        if !(f.is_finite() && f > 0.0) {
-            bail!("--fps wants a frame rate > 0, found {f}");
-        }
+    if let Some(f) = fps
+        && !(f.is_finite() && f > 0.0)
+    {
+        bail!("--fps wants a frame rate > 0, found {f}");
     }
     match ext.as_deref() {
         Some("bvh") if fps.is_some() => bail!(

@@ -224,10 +224,7 @@ fn humanml3d_folder() -> Option<Folder> {
     // A small window, so that one clip has several and the sub-range captions matter.
     std::fs::write(
         root.join("pipeline.toml"),
-        format!(
-            "{}",
-            uvu::pipeline::BUILTIN_HUMANML3D.replace("window = 200", "window = 40")
-        ),
+        uvu::pipeline::BUILTIN_HUMANML3D.replace("window = 200", "window = 40"),
     )
     .unwrap();
     Some(Folder { dir, python })

@@ -267,14 +267,14 @@ pub fn parse_splits(
             if name.is_empty() {
                 continue;
             }
-            if let Some(other) = out.insert(name.to_string(), split) {
-                if other != *split {
-                    return Err(SideFileError {
-                        path: path.clone(),
-                        line: i + 1,
-                        message: format!("{name} is in {other} and in {split}"),
-                    });
-                }
+            if let Some(other) = out.insert(name.to_string(), split)
+                && other != *split
+            {
+                return Err(SideFileError {
+                    path: path.clone(),
+                    line: i + 1,
+                    message: format!("{name} is in {other} and in {split}"),
+                });
             }
         }
     }

@@ -36,12 +36,20 @@ fn rust_embeddings_match_sentence_transformers() {
         .args(["-c", script, &serde_json::to_string(&texts).unwrap()])
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let theirs: Vec<Vec<f32>> = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(ours.len(), theirs.len());
     for ((a, b), text) in ours.iter().zip(&theirs).zip(texts) {
         assert_eq!(a.len(), text::DIM);
-        let diff = a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max);
+        let diff = a
+            .iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f32::max);
         assert!(diff <= 1e-4, "{text:?}: max difference {diff}");
     }
 }

@@ -78,9 +78,10 @@ impl TextEncoder {
         let mut ids = Array2::<i64>::zeros((texts.len(), len));
         let mut mask = Array2::<i64>::zeros((texts.len(), len));
         for (i, e) in encodings.iter().enumerate() {
-            for (k, &id) in e.get_ids().iter().take(MAX_TOKENS).enumerate() {
+            let tokens = e.get_ids().iter().zip(e.get_attention_mask());
+            for (k, (&id, &m)) in tokens.take(MAX_TOKENS).enumerate() {
                 ids[[i, k]] = i64::from(id);
-                mask[[i, k]] = 1;
+                mask[[i, k]] = i64::from(m);
             }
         }
         let inputs = ort::inputs![

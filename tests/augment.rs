@@ -21,17 +21,9 @@ use uvu::ingest::bvh;
 use uvu::kinematics::forward_kinematics;
 use uvu::pipeline::LoadedPipeline;
 
+/// `uvu ARGS --json`'s summary.
 fn uvu(args: &[&str]) -> serde_json::Value {
-    let out = Command::new(env!("CARGO_BIN_EXE_uvu"))
-        .args(args)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "uvu {args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).unwrap()
+    serde_json::from_slice(&common::uvu(args).stdout).unwrap()
 }
 
 fn path(p: &Path) -> &str {

@@ -4,20 +4,9 @@
 mod common;
 
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Command;
 
-fn uvu(args: &[&str]) -> Output {
-    let out = Command::new(env!("CARGO_BIN_EXE_uvu"))
-        .args(args)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "uvu {args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
-}
+use common::uvu;
 
 fn build_samples(out: &Path) -> serde_json::Value {
     let samples = common::sample("");

@@ -91,3 +91,17 @@ pub fn python(modules: &[&str]) -> Option<PathBuf> {
     );
     None
 }
+
+/// Runs the `uvu` binary, asserting that it succeeds.
+pub fn uvu(args: &[&str]) -> std::process::Output {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_uvu"))
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "uvu {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}

@@ -28,7 +28,7 @@ enum Command {
     /// Describe a motion file: joints, hierarchy, channels, frames, fps, diameter and
     /// anything the reader tolerated.
     Info {
-        /// The file to read (.bvh).
+        /// The file to read (.bvh, or an AMASS .npz).
         file: PathBuf,
         /// Print one JSON object (keys as in CONTRACTS.md) instead of text.
         #[arg(long)]
@@ -37,11 +37,15 @@ enum Command {
     /// Convert a motion file to BVH. BVH in gives the same hierarchy, names, channel
     /// layout and values out.
     Convert {
-        /// The file to read (.bvh).
+        /// The file to read (.bvh, or an AMASS .npz).
         input: PathBuf,
         /// The BVH file to write.
         #[arg(short = 'o', long = "output")]
         output: PathBuf,
+        /// Frame rate to sample an npz at (every int(rate / F)-th frame, as HumanML3D
+        /// does); default: its own rate. A BVH keeps its frames.
+        #[arg(long, value_name = "F")]
+        fps: Option<f64>,
     },
     /// Build a dataset from a raw folder: read every file, run the pipeline's passes, cut
     /// windows, dedupe, and write Parquet shards (motions-NNNNN, skeletons, rejects) and
@@ -49,16 +53,20 @@ enum Command {
     /// Resumable: a rerun skips the chunks of files already done (same paths, same
     /// sha256). Exits 0 when the build ran, even if inputs were rejected.
     Build {
-        /// The source kind: the first part of every clip id.
-        #[arg(long, value_parser = ["bvh"])]
+        /// The source kind: the first part of every clip id. `bvh`: every .bvh under
+        /// --input. `humanml3d`: --input holds index.csv, amass/**.npz (the AMASS root:
+        /// the index's ./pose_data/X.npy is amass/X.npz), texts/NAME.txt (captions,
+        /// optional) and train.txt / val.txt / test.txt (HumanML3D's split).
+        #[arg(long, value_parser = ["bvh", "humanml3d"])]
         source: String,
-        /// The raw folder (searched recursively for .bvh).
+        /// The raw folder (see --source for its layout).
         #[arg(long)]
         input: PathBuf,
         /// The dataset folder to write.
         #[arg(long)]
         out: PathBuf,
-        /// The pipeline file (pipelines/*.toml); default: the generic BVH pipeline.
+        /// The pipeline file (pipelines/*.toml); default: the source's built-in one
+        /// (pipelines/bvh.toml or pipelines/humanml3d.toml).
         #[arg(long)]
         pipeline: Option<PathBuf>,
         /// Worker threads (default: all cores).
@@ -169,7 +177,7 @@ fn main() -> ExitCode {
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Info { file, json } => info(&file, json),
-        Command::Convert { input, output } => convert(&input, &output),
+        Command::Convert { input, output, fps } => convert(&input, &output, fps),
         Command::Build {
             source,
             input,
@@ -182,7 +190,7 @@ fn run(cli: Cli) -> Result<()> {
         } => {
             let pipeline = match pipeline {
                 Some(p) => LoadedPipeline::load(&p)?,
-                None => LoadedPipeline::builtin(),
+                None => LoadedPipeline::builtin_for(&source),
             };
             let shard = shard.as_deref().map(parse_shard).transpose()?;
             let opts = BuildOptions {
@@ -473,14 +481,35 @@ fn write_bvh(motion: &uvu::Motion, output: &Path) -> Result<()> {
     std::fs::rename(&tmp, output).with_context(|| format!("writing {}", output.display()))
 }
 
-/// Reads any supported motion file.
-fn read(path: &Path) -> Result<bvh::BvhFile> {
+/// Reads any supported motion file: its format name and contents; `fps` samples an npz.
+fn read(path: &Path, fps: Option<f64>) -> Result<(&'static str, bvh::BvhFile)> {
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
         .map(str::to_ascii_lowercase);
+    if let Some(f) = fps
+        && !(f.is_finite() && f > 0.0)
+    {
+        bail!("--fps wants a frame rate > 0, found {f}");
+    }
     match ext.as_deref() {
-        Some("bvh") => Ok(bvh::read_file(path)?),
+        Some("bvh") if fps.is_some() => bail!(
+            "{}: --fps samples formats without BVH frames (npz); a BVH keeps its frames",
+            path.display()
+        ),
+        Some("bvh") => Ok(("bvh", bvh::read_file(path)?)),
+        Some("npz") => {
+            let (motion, warnings) = uvu::ingest::amass::read_file(path, fps)?;
+            let frames_declared = None;
+            Ok((
+                "npz",
+                bvh::BvhFile {
+                    motion,
+                    frames_declared,
+                    warnings,
+                },
+            ))
+        }
         Some(other) => bail!(
             "{}: .{other} files are not supported yet (this version reads .bvh)",
             path.display()
@@ -493,7 +522,7 @@ fn read(path: &Path) -> Result<bvh::BvhFile> {
 }
 
 fn info(path: &Path, as_json: bool) -> Result<()> {
-    let file = read(path)?;
+    let (format, file) = read(path, None)?;
     let m = &file.motion;
     let s = &m.skeleton;
     let parents: Vec<i64> = s
@@ -510,7 +539,7 @@ fn info(path: &Path, as_json: bool) -> Result<()> {
     let mut out = std::io::stdout().lock();
     if as_json {
         let value = json!({
-            "format": "bvh",
+            "format": format,
             "joints": s.len(),
             "end_sites": s.end_sites.len(),
             "frames": m.frames,
@@ -531,7 +560,8 @@ fn info(path: &Path, as_json: bool) -> Result<()> {
     writeln!(out, "{}", path.display())?;
     writeln!(
         out,
-        "  format     BVH\n  joints     {} (+{} end sites), {} channels per frame",
+        "  format     {}\n  joints     {} (+{} end sites), {} channels per frame",
+        format.to_ascii_uppercase(),
         s.len(),
         s.end_sites.len(),
         s.channel_count()
@@ -572,8 +602,8 @@ fn info(path: &Path, as_json: bool) -> Result<()> {
     Ok(())
 }
 
-fn convert(input: &Path, output: &Path) -> Result<()> {
-    let file = read(input)?;
+fn convert(input: &Path, output: &Path, fps: Option<f64>) -> Result<()> {
+    let (_, file) = read(input, fps)?;
     write_bvh(&file.motion, output)?;
     for w in &file.warnings {
         eprintln!("warning: {}: {w}", input.display());

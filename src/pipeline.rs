@@ -161,6 +161,9 @@ pub struct LoadedPipeline {
 /// The generic BVH pipeline, compiled in.
 pub const BUILTIN_BVH: &str = include_str!("../pipelines/bvh.toml");
 
+/// The HumanML3D pipeline, compiled in.
+pub const BUILTIN_HUMANML3D: &str = include_str!("../pipelines/humanml3d.toml");
+
 impl LoadedPipeline {
     /// Reads and checks a pipeline file.
     pub fn load(path: &Path) -> Result<LoadedPipeline, PipelineError> {
@@ -176,6 +179,17 @@ impl LoadedPipeline {
     pub fn builtin() -> LoadedPipeline {
         Self::parse(BUILTIN_BVH, "builtin:pipelines/bvh.toml".into())
             .expect("the built-in pipeline is valid")
+    }
+
+    /// The built-in pipeline of a source kind (`humanml3d`; the BVH one otherwise).
+    pub fn builtin_for(source: &str) -> LoadedPipeline {
+        match source {
+            "humanml3d" => {
+                Self::parse(BUILTIN_HUMANML3D, "builtin:pipelines/humanml3d.toml".into())
+                    .expect("the built-in pipeline is valid")
+            }
+            _ => Self::builtin(),
+        }
     }
 
     fn parse(text: &str, file: String) -> Result<LoadedPipeline, PipelineError> {

@@ -15,12 +15,36 @@ use crate::shards::{MotionRow, RejectRow, SkeletonRow};
 pub struct FileResult {
     pub sha256: String,
     pub motions: Vec<MotionRow>,
-    /// The cleaned skeleton (also for clips rejected as too short).
-    pub skeleton: Option<SkeletonRow>,
-    pub reject: Option<RejectRow>,
+    /// The cleaned skeletons (also of clips rejected as too short).
+    pub skeletons: Vec<SkeletonRow>,
+    pub rejects: Vec<RejectRow>,
     pub tail_frames_dropped: u64,
     /// Raw names the name rules could not map.
     pub unmapped: Vec<String>,
+}
+
+impl FileResult {
+    /// An empty result for an input with these bytes' hash.
+    #[must_use]
+    pub fn new(sha256: String) -> FileResult {
+        FileResult {
+            sha256,
+            motions: Vec::new(),
+            skeletons: Vec::new(),
+            rejects: Vec::new(),
+            tail_frames_dropped: 0,
+            unmapped: Vec::new(),
+        }
+    }
+
+    /// Adds a reject of input `rel` at `stage`.
+    pub fn reject(&mut self, rel: &str, stage: &str, reason: String) {
+        self.rejects.push(RejectRow {
+            raw_path: rel.to_string(),
+            stage: stage.to_string(),
+            reason,
+        });
+    }
 }
 
 /// The sha256 of bytes, hex.
@@ -32,70 +56,90 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
 /// Reads, cleans and cuts one file (`rel`, relative to `input`).
 #[must_use]
 pub fn process_file(input: &Path, rel: &str, source: &str, pipeline: &Pipeline) -> FileResult {
-    let mut result = FileResult {
-        sha256: String::new(),
-        motions: Vec::new(),
-        skeleton: None,
-        reject: None,
-        tail_frames_dropped: 0,
-        unmapped: Vec::new(),
-    };
-    let reject = |stage: &str, reason: String| {
-        Some(RejectRow {
-            raw_path: rel.to_string(),
-            stage: stage.to_string(),
-            reason,
-        })
-    };
     let bytes = match std::fs::read(input.join(rel)) {
         Ok(b) => b,
         Err(e) => {
-            result.reject = reject("read", e.to_string());
+            let mut result = FileResult::new(String::new());
+            result.reject(rel, "read", e.to_string());
             return result;
         }
     };
-    result.sha256 = sha256_hex(&bytes);
+    let mut result = FileResult::new(sha256_hex(&bytes));
     let file = match bvh::read(&bytes) {
         Ok(f) => f,
         Err(e) => {
-            result.reject = reject("read", e.to_string());
+            result.reject(rel, "read", e.to_string());
             return result;
         }
     };
     let mut clip = Clip::from_motion(&file.motion);
     if let Err((stage, why)) = clean::run(&mut clip, pipeline) {
-        result.reject = reject(stage, why.0);
+        result.reject(rel, stage, why.0);
         return result;
     }
     let (subset, species) = pipeline.label(rel);
-    let skeleton = skeleton_row(&clip, &subset, &species);
-    result.unmapped = clip
-        .unmapped
-        .iter()
-        .map(|&j| clip.names[j].clone())
-        .collect();
     let split = split_of(rel, &subset, &species, pipeline);
-    match window::cut(&clip, pipeline.window, pipeline.min_frames) {
-        Err(why) => result.reject = reject("window", why.0),
+    let meta = ClipMeta {
+        source,
+        rel,
+        name: rel.rsplit_once('.').map_or(rel, |(s, _)| s),
+        subset: &subset,
+        species: &species,
+        split: &split,
+        reason_prefix: "",
+        texts: &|_, _| Vec::new(),
+    };
+    add_windows(&clip, &meta, pipeline, &mut result);
+    result
+}
+
+/// Where the windows of one cleaned clip go and what they carry.
+pub struct ClipMeta<'a> {
+    pub source: &'a str,
+    /// The input, relative to `--input` (`raw_path`).
+    pub rel: &'a str,
+    /// RELPATH of the ids: the raw path without extension, or HumanML3D's clip name.
+    pub name: &'a str,
+    pub subset: &'a str,
+    pub species: &'a str,
+    pub split: &'a str,
+    /// Put before a reject's reason (e.g. `000123: `) where an input holds several clips.
+    pub reason_prefix: &'a str,
+    /// The texts of the window at clip frame `start` with `frames` frames.
+    pub texts: &'a dyn Fn(usize, usize) -> Vec<String>,
+}
+
+/// Cuts a cleaned clip into windows and adds their rows, its skeleton and its unmapped
+/// names to `result` (or its reject when it is too short).
+pub fn add_windows(clip: &Clip, meta: &ClipMeta, pipeline: &Pipeline, result: &mut FileResult) {
+    let skeleton = skeleton_row(clip, meta.subset, meta.species);
+    result
+        .unmapped
+        .extend(clip.unmapped.iter().map(|&j| clip.names[j].clone()));
+    match window::cut(clip, pipeline.window, pipeline.min_frames) {
+        Err(why) => result.reject(
+            meta.rel,
+            "window",
+            format!("{}{}", meta.reason_prefix, why.0),
+        ),
         Ok((windows, dropped)) => {
-            result.tail_frames_dropped = dropped as u64;
-            let stem = rel.rsplit_once('.').map_or(rel, |(s, _)| s);
+            result.tail_frames_dropped += dropped as u64;
             for (w, c) in windows.iter().enumerate() {
                 let (theta, start, content_hash) = theta_row(c, &skeleton.skeleton);
                 result.motions.push(MotionRow {
-                    id: format!("{source}/{stem}#{w}"),
-                    source: source.to_string(),
-                    subset: subset.clone(),
-                    species: species.clone(),
-                    split: split.clone(),
+                    id: format!("{}/{}#{w}", meta.source, meta.name),
+                    source: meta.source.to_string(),
+                    subset: meta.subset.to_string(),
+                    species: meta.species.to_string(),
+                    split: meta.split.to_string(),
                     skeleton: skeleton.skeleton.clone(),
                     fps: c.fps(),
                     frames: c.frames as i64,
                     joints: c.joints() as i64,
                     theta,
                     start_position: start,
-                    texts: Vec::new(),
-                    raw_path: rel.to_string(),
+                    texts: (meta.texts)(w * pipeline.window, c.frames),
+                    raw_path: meta.rel.to_string(),
                     raw_start_frame: c.raw_start_frame as i64,
                     raw_sha256: result.sha256.clone(),
                     passes: clip.passes.clone(),
@@ -108,8 +152,7 @@ pub fn process_file(input: &Path, rel: &str, source: &str, pipeline: &Pipeline) 
             }
         }
     }
-    result.skeleton = Some(skeleton);
-    result
+    result.skeletons.push(skeleton);
 }
 
 /// A clip's Theta (flattened), start position and content hash (32 hex chars of a sha256

@@ -11,6 +11,7 @@
 //! merges itself, so one build and N merged workers give the same bytes.
 
 mod file;
+pub mod humanml3d;
 
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
@@ -22,7 +23,7 @@ use thiserror::Error;
 use crate::pipeline::LoadedPipeline;
 use crate::shards::{self, MotionRow, RejectRow, ShardError, SkeletonRow};
 
-pub use file::{process_file, skeleton_row, theta_row};
+pub use file::{FileResult, process_file, skeleton_row, theta_row};
 
 /// What a build reads and writes.
 #[derive(Clone, Debug)]
@@ -131,6 +132,9 @@ struct ChunkDone {
     inputs: Vec<(String, String)>,
     tail_frames_dropped: u64,
     unmapped_names: BTreeMap<String, usize>,
+    /// sha256 of the side files the chunk read (HumanML3D's index, splits and captions).
+    #[serde(default)]
+    side_sha256: String,
 }
 
 /// `build.json` of a build folder: what every chunk of it was built with.
@@ -147,6 +151,12 @@ struct BuildInfo {
 
 /// Every `.bvh` file under `input`, as `/`-separated paths relative to it, sorted.
 pub fn discover(input: &Path) -> Result<Vec<String>, BuildError> {
+    discover_with(input, &["bvh"])
+}
+
+/// Every file under `input` with one of these extensions (ASCII case ignored), as
+/// `/`-separated paths relative to it, sorted.
+pub fn discover_with(input: &Path, extensions: &[&str]) -> Result<Vec<String>, BuildError> {
     let mut out = Vec::new();
     let mut stack = vec![input.to_path_buf()];
     while let Some(dir) = stack.pop() {
@@ -156,7 +166,8 @@ pub fn discover(input: &Path) -> Result<Vec<String>, BuildError> {
                 stack.push(path);
             } else if path
                 .extension()
-                .is_some_and(|e| e.eq_ignore_ascii_case("bvh"))
+                .and_then(|e| e.to_str())
+                .is_some_and(|e| extensions.iter().any(|x| e.eq_ignore_ascii_case(x)))
             {
                 let rel = path.strip_prefix(input).unwrap_or(&path);
                 let parts: Vec<String> = rel
@@ -184,7 +195,14 @@ pub fn build(opts: &BuildOptions, progress: &dyn Progress) -> Result<Summary, Bu
             opts.input.display()
         )));
     }
-    let files = discover(&opts.input)?;
+    let side = match opts.source.as_str() {
+        "humanml3d" => Some(humanml3d::load(&opts.input)?),
+        _ => None,
+    };
+    let files = match &side {
+        Some(ctx) => humanml3d::inputs(&opts.input, ctx)?,
+        None => discover(&opts.input)?,
+    };
     let size = opts.chunk_files.max(1);
     let chunks = files.len().div_ceil(size);
     let mine: Vec<usize> = (0..chunks)
@@ -209,10 +227,10 @@ pub fn build(opts: &BuildOptions, progress: &dyn Progress) -> Result<Summary, Bu
     let mut resumed = 0;
     for &k in &mine {
         let inputs = &files[k * size..((k + 1) * size).min(files.len())];
-        if chunk_is_done(opts, k, inputs)? {
+        if chunk_is_done(opts, k, inputs, side.as_ref())? {
             resumed += inputs.len();
         } else {
-            build_chunk(opts, k, inputs, progress)?;
+            build_chunk(opts, k, inputs, side.as_ref(), progress)?;
         }
     }
     let mut summary = if opts.shard.is_none() {
@@ -233,7 +251,12 @@ fn chunk_len(total: usize, size: usize, k: usize) -> usize {
 }
 
 /// Whether chunk `k` was built from exactly these inputs (relative paths and sha256).
-fn chunk_is_done(opts: &BuildOptions, k: usize, inputs: &[String]) -> Result<bool, BuildError> {
+fn chunk_is_done(
+    opts: &BuildOptions,
+    k: usize,
+    inputs: &[String],
+    side: Option<&humanml3d::Context>,
+) -> Result<bool, BuildError> {
     let done = chunk_dir(&opts.out, k).join("done.json");
     let Ok(text) = std::fs::read_to_string(&done) else {
         return Ok(false);
@@ -241,29 +264,40 @@ fn chunk_is_done(opts: &BuildOptions, k: usize, inputs: &[String]) -> Result<boo
     let Ok(done) = serde_json::from_str::<ChunkDone>(&text) else {
         return Ok(false);
     };
-    if done.inputs.len() != inputs.len() {
+    if done.inputs.len() != inputs.len() || done.side_sha256 != side_sha256(side) {
         return Ok(false);
     }
     let same = inputs
         .par_iter()
         .zip(&done.inputs)
         .all(|(rel, (path, sha))| {
+            // A missing input (an index row's absent file) is done when it was missing then.
             rel == path
-                && std::fs::read(opts.input.join(rel)).is_ok_and(|b| &file::sha256_hex(&b) == sha)
+                && std::fs::read(opts.input.join(rel))
+                    .map_or(sha.is_empty(), |b| &file::sha256_hex(&b) == sha)
         });
     Ok(same)
+}
+
+fn side_sha256(side: Option<&humanml3d::Context>) -> String {
+    side.map_or(String::new(), |c| c.sha256.clone())
 }
 
 fn build_chunk(
     opts: &BuildOptions,
     k: usize,
     inputs: &[String],
+    side: Option<&humanml3d::Context>,
     progress: &dyn Progress,
 ) -> Result<(), BuildError> {
+    let pipeline = &opts.pipeline.pipeline;
     let results: Vec<file::FileResult> = inputs
         .par_iter()
         .map(|rel| {
-            let r = process_file(&opts.input, rel, &opts.source, &opts.pipeline.pipeline);
+            let r = match side {
+                Some(ctx) => humanml3d::process(&opts.input, rel, ctx, pipeline),
+                None => process_file(&opts.input, rel, &opts.source, pipeline),
+            };
             progress.advance(1);
             r
         })
@@ -279,6 +313,7 @@ fn build_chunk(
         inputs: Vec::new(),
         tail_frames_dropped: 0,
         unmapped_names: BTreeMap::new(),
+        side_sha256: side_sha256(side),
     };
     for (rel, r) in inputs.iter().zip(results) {
         done.inputs.push((rel.clone(), r.sha256));
@@ -289,10 +324,10 @@ fn build_chunk(
             }
         }
         motions.extend(r.motions);
-        if let Some(s) = r.skeleton {
+        for s in r.skeletons {
             skeletons.entry(s.skeleton.clone()).or_insert(s);
         }
-        rejects.extend(r.reject);
+        rejects.extend(r.rejects);
     }
     let skeletons: Vec<SkeletonRow> = skeletons.into_values().collect();
     shards::write_motions(&dir.join("motions.parquet"), &motions)?;

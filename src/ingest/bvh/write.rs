@@ -26,7 +26,10 @@ pub fn to_string(motion: &Motion) -> String {
             children[*p].push(j);
         }
     }
-    // Depth-first, with an explicit stack: (joint, depth, whether its block is open).
+    // Depth-first, with an explicit stack: (joint, depth, whether its block is open). A
+    // skeleton need not be stored depth-first (parents only precede children), so `order`
+    // records the file order in which each frame's values are written.
+    let mut order = Vec::with_capacity(s.len());
     let mut stack = vec![(0usize, 0usize, false)];
     while let Some((j, depth, opened)) = stack.pop() {
         let indent = "\t".repeat(depth);
@@ -39,6 +42,7 @@ pub fn to_string(motion: &Motion) -> String {
             let _ = writeln!(text, "{indent}}}");
             continue;
         }
+        order.push(j);
         let keyword = if j == 0 { "ROOT" } else { "JOINT" };
         let _ = writeln!(text, "{indent}{keyword} {}\n{indent}{{", s.names[j]);
         let _ = writeln!(text, "{indent}\tOFFSET {}", vec3(s.offsets[j].to_array()));
@@ -58,9 +62,13 @@ pub fn to_string(motion: &Motion) -> String {
     }
     let _ = writeln!(text, "MOTION\nFrames: {}", motion.frames);
     let _ = writeln!(text, "Frame Time: {}", number(motion.frame_time_s));
+    let starts = s.channel_starts();
     if channels > 0 {
         for row in motion.values.chunks_exact(channels) {
-            for (i, v) in row.iter().enumerate() {
+            let values = order
+                .iter()
+                .flat_map(|&j| &row[starts[j]..starts[j] + s.channels[j].len()]);
+            for (i, v) in values.enumerate() {
                 if i > 0 {
                     text.push(' ');
                 }
@@ -90,4 +98,34 @@ fn push_number(out: &mut String, v: f64) {
     } else {
         write!(out, "{v:e}")
     };
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ingest::amass;
+
+    /// The SMPL skeleton is stored in SMPL order, not depth-first: the file lists joints
+    /// depth-first and each frame's values in that order, so the world motion survives.
+    #[test]
+    fn non_depth_first_skeletons_keep_their_motion() {
+        let s = amass::smpl_skeleton();
+        let rotations: Vec<_> = (0..2 * s.len())
+            .map(|i| glam::DQuat::from_scaled_axis(glam::DVec3::new(0.1, 0.02 * i as f64, -0.3)))
+            .collect();
+        let roots = [glam::DVec3::ZERO, glam::DVec3::X];
+        let motion = Motion::from_rotations(s, 0.05, &roots, &rotations);
+        let back = crate::ingest::bvh::read::read(to_string(&motion).as_bytes())
+            .unwrap()
+            .motion;
+        let (_, a) = motion.world();
+        let (_, b) = back.world();
+        for (j, name) in motion.skeleton.names.iter().enumerate() {
+            let k = back.skeleton.names.iter().position(|n| n == name).unwrap();
+            for t in 0..2 {
+                let d = a[t * 22 + j].distance(b[t * 22 + k]);
+                assert!(d < 1e-9, "{name} at frame {t}: {d}");
+            }
+        }
+    }
 }

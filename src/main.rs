@@ -12,7 +12,7 @@ use serde_json::json;
 use indicatif::{ProgressBar, ProgressStyle};
 use polars::prelude as uvu_polars;
 use uvu::build::{self, BuildOptions, Progress};
-use uvu::ingest::bvh;
+use uvu::ingest::{self, Format, Take, bvh};
 use uvu::pipeline::LoadedPipeline;
 
 /// UvU: build, clean and evaluate the Unified BVH Universe of motion data.
@@ -26,22 +26,37 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Describe a motion file: joints, hierarchy, channels, frames, fps, diameter and
-    /// anything the reader tolerated.
+    /// anything the reader tolerated. FBX and glTF files hold takes (FBX animation
+    /// stacks, glTF animations): all are listed (`takes`), one is described (`take`: the
+    /// first, or the one --take names). Scene formats are sampled at their own frame rate
+    /// (glTF has none: 30 fps).
     Info {
-        /// The file to read (.bvh).
+        /// The file to read (.bvh, .fbx, .gltf, .glb).
         file: PathBuf,
+        /// The take to describe (an FBX stack or glTF animation name); default: the first.
+        #[arg(long, value_name = "NAME")]
+        take: Option<String>,
         /// Print one JSON object (keys as in CONTRACTS.md) instead of text.
         #[arg(long)]
         json: bool,
     },
     /// Convert a motion file to BVH. BVH in gives the same hierarchy, names, channel
-    /// layout and values out.
+    /// layout and values out. FBX and glTF are sampled at --fps (default: the file's own
+    /// frame rate; glTF has none: 30) and give one take: the first, or the one --take
+    /// names (`uvu info` lists them). Joints whose translation is animated get position
+    /// channels; rotations are written as Zrotation Xrotation Yrotation.
     Convert {
-        /// The file to read (.bvh).
+        /// The file to read (.bvh, .fbx, .gltf, .glb).
         input: PathBuf,
         /// The BVH file to write.
         #[arg(short = 'o', long = "output")]
         output: PathBuf,
+        /// Frames per second to sample FBX and glTF at (BVH keeps its frames).
+        #[arg(long)]
+        fps: Option<f64>,
+        /// The take to convert (an FBX stack or glTF animation name); default: the first.
+        #[arg(long, value_name = "NAME")]
+        take: Option<String>,
     },
     /// Build a dataset from a raw folder: read every file, run the pipeline's passes, cut
     /// windows, dedupe, and write Parquet shards (motions-NNNNN, skeletons, rejects) and
@@ -49,10 +64,13 @@ enum Command {
     /// Resumable: a rerun skips the chunks of files already done (same paths, same
     /// sha256). Exits 0 when the build ran, even if inputs were rejected.
     Build {
-        /// The source kind: the first part of every clip id.
-        #[arg(long, value_parser = ["bvh"])]
+        /// The source kind, the first part of every clip id. It picks the files read:
+        /// bvh: .bvh; objaverse: .glb, .gltf, .fbx, .bvh; truebones: .fbx, .bvh, the
+        /// species from each file's first folder. FBX and glTF give one clip per take,
+        /// with ids SOURCE/RELPATH:TAKE#WINDOW.
+        #[arg(long, value_parser = ["bvh", "objaverse", "truebones"])]
         source: String,
-        /// The raw folder (searched recursively for .bvh).
+        /// The raw folder (searched recursively).
         #[arg(long)]
         input: PathBuf,
         /// The dataset folder to write.
@@ -134,8 +152,13 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Info { file, json } => info(&file, json),
-        Command::Convert { input, output } => convert(&input, &output),
+        Command::Info { file, take, json } => info(&file, take.as_deref(), json),
+        Command::Convert {
+            input,
+            output,
+            fps,
+            take,
+        } => convert(&input, &output, fps, take.as_deref()),
         Command::Build {
             source,
             input,
@@ -411,27 +434,37 @@ fn write_bvh(motion: &uvu::Motion, output: &Path) -> Result<()> {
     std::fs::rename(&tmp, output).with_context(|| format!("writing {}", output.display()))
 }
 
-/// Reads any supported motion file.
-fn read(path: &Path) -> Result<bvh::BvhFile> {
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase);
-    match ext.as_deref() {
-        Some("bvh") => Ok(bvh::read_file(path)?),
-        Some(other) => bail!(
-            "{}: .{other} files are not supported yet (this version reads .bvh)",
-            path.display()
-        ),
-        None => bail!(
-            "{}: no file extension to tell the format by",
-            path.display()
-        ),
+/// Reads any supported motion file: every take, and the index of the one `take` names
+/// (default the first).
+fn read(path: &Path, fps: Option<f64>, take: Option<&str>) -> Result<(Vec<Take>, usize)> {
+    if let Some(f) = fps {
+        if !(f.is_finite() && f > 0.0) {
+            bail!("--fps wants a number > 0, found {f}");
+        }
     }
+    let takes = ingest::read_path(path, fps)?;
+    let chosen = match take {
+        None => 0,
+        Some(name) => takes
+            .iter()
+            .position(|t| t.name.as_deref() == Some(name))
+            .with_context(|| {
+                let names: Vec<&str> = takes.iter().filter_map(|t| t.name.as_deref()).collect();
+                format!(
+                    "{}: no take {name:?}; the takes are {}",
+                    path.display(),
+                    names.join(", ")
+                )
+            })?,
+    };
+    Ok((takes, chosen))
 }
 
-fn info(path: &Path, as_json: bool) -> Result<()> {
-    let file = read(path)?;
+fn info(path: &Path, take: Option<&str>, as_json: bool) -> Result<()> {
+    let (takes, chosen) = read(path, None, take)?;
+    let file = &takes[chosen];
+    let format = Format::of(path).map_or("bvh", Format::name);
+    let take_names: Vec<Option<&str>> = takes.iter().map(|t| t.name.as_deref()).collect();
     let m = &file.motion;
     let s = &m.skeleton;
     let parents: Vec<i64> = s
@@ -448,7 +481,9 @@ fn info(path: &Path, as_json: bool) -> Result<()> {
     let mut out = std::io::stdout().lock();
     if as_json {
         let value = json!({
-            "format": "bvh",
+            "format": format,
+            "takes": take_names,
+            "take": file.name,
             "joints": s.len(),
             "end_sites": s.end_sites.len(),
             "frames": m.frames,
@@ -469,11 +504,16 @@ fn info(path: &Path, as_json: bool) -> Result<()> {
     writeln!(out, "{}", path.display())?;
     writeln!(
         out,
-        "  format     BVH\n  joints     {} (+{} end sites), {} channels per frame",
+        "  format     {}\n  joints     {} (+{} end sites), {} channels per frame",
+        format.to_ascii_uppercase(),
         s.len(),
         s.end_sites.len(),
         s.channel_count()
     )?;
+    if let Some(name) = &file.name {
+        let names: Vec<&str> = take_names.iter().flatten().copied().collect();
+        writeln!(out, "  take       {name} (takes: {})", names.join(", "))?;
+    }
     let declared = file
         .frames_declared
         .map_or("no Frames: line".to_string(), |d| {
@@ -510,8 +550,9 @@ fn info(path: &Path, as_json: bool) -> Result<()> {
     Ok(())
 }
 
-fn convert(input: &Path, output: &Path) -> Result<()> {
-    let file = read(input)?;
+fn convert(input: &Path, output: &Path, fps: Option<f64>, take: Option<&str>) -> Result<()> {
+    let (takes, chosen) = read(input, fps, take)?;
+    let file = &takes[chosen];
     write_bvh(&file.motion, output)?;
     for w in &file.warnings {
         eprintln!("warning: {}: {w}", input.display());

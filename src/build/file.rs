@@ -7,17 +7,18 @@ use sha2::{Digest, Sha256};
 
 use crate::clean::{self, Clip, window};
 use crate::features::theta_from_rotations;
-use crate::ingest::bvh;
+use crate::ingest;
 use crate::pipeline::{Pipeline, hex};
 use crate::shards::{MotionRow, RejectRow, SkeletonRow};
 
-/// What one input became.
+/// What one input became (a file of several takes gives several clips, skeletons and
+/// rejects).
 pub struct FileResult {
     pub sha256: String,
     pub motions: Vec<MotionRow>,
-    /// The cleaned skeleton (also for clips rejected as too short).
-    pub skeleton: Option<SkeletonRow>,
-    pub reject: Option<RejectRow>,
+    /// The cleaned skeletons (also of takes rejected as too short).
+    pub skeletons: Vec<SkeletonRow>,
+    pub rejects: Vec<RejectRow>,
     pub tail_frames_dropped: u64,
     /// Raw names the name rules could not map.
     pub unmapped: Vec<String>,
@@ -29,95 +30,111 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
     hex(&Sha256::digest(bytes))
 }
 
-/// Reads, cleans and cuts one file (`rel`, relative to `input`).
+/// Subset and species of a file: the pipeline's labels; for `truebones`, the species is
+/// the first folder of the path (its subset still comes from the labels).
+#[must_use]
+pub fn labels_of(rel: &str, source: &str, pipeline: &Pipeline) -> (String, String) {
+    let (subset, species) = pipeline.label(rel);
+    match rel.split_once('/') {
+        Some((folder, _)) if source == "truebones" => (subset, folder.to_string()),
+        _ => (subset, species),
+    }
+}
+
+/// Reads, cleans and cuts one file (`rel`, relative to `input`): every take of it (FBX
+/// stacks, glTF animations; a BVH file is one take), with ids
+/// `SOURCE/RELPATH[:TAKE]#WINDOW`. Scene formats are sampled at the pipeline's fps.
 #[must_use]
 pub fn process_file(input: &Path, rel: &str, source: &str, pipeline: &Pipeline) -> FileResult {
     let mut result = FileResult {
         sha256: String::new(),
         motions: Vec::new(),
-        skeleton: None,
-        reject: None,
+        skeletons: Vec::new(),
+        rejects: Vec::new(),
         tail_frames_dropped: 0,
         unmapped: Vec::new(),
     };
-    let reject = |stage: &str, reason: String| {
-        Some(RejectRow {
-            raw_path: rel.to_string(),
-            stage: stage.to_string(),
-            reason,
-        })
+    let reject = |stage: &str, reason: String| RejectRow {
+        raw_path: rel.to_string(),
+        stage: stage.to_string(),
+        reason,
     };
-    let bytes = match std::fs::read(input.join(rel)) {
+    let path = input.join(rel);
+    let bytes = match std::fs::read(&path) {
         Ok(b) => b,
         Err(e) => {
-            result.reject = reject("read", e.to_string());
+            result.rejects.push(reject("read", e.to_string()));
             return result;
         }
     };
     result.sha256 = sha256_hex(&bytes);
-    let file = match bvh::read(&bytes) {
-        Ok(f) => f,
+    let takes = match ingest::read_bytes(&path, &bytes, Some(pipeline.fps)) {
+        Ok(t) => t,
         Err(e) => {
-            result.reject = reject("read", e.to_string());
+            result.rejects.push(reject("read", e.reason()));
             return result;
         }
     };
-    let mut clip = Clip::from_motion(&file.motion);
-    if let Err((stage, why)) = clean::run(&mut clip, pipeline) {
-        result.reject = reject(stage, why.0);
-        return result;
-    }
-    let (subset, species) = pipeline.label(rel);
-    let skeleton = skeleton_row(&clip, &subset, &species);
-    result.unmapped = clip
-        .unmapped
-        .iter()
-        .map(|&j| clip.names[j].clone())
-        .collect();
+    let (subset, species) = labels_of(rel, source, pipeline);
     let split = split_of(rel, &subset, &species, pipeline);
-    match window::cut(&clip, pipeline.window, pipeline.min_frames) {
-        Err(why) => result.reject = reject("window", why.0),
-        Ok((windows, dropped)) => {
-            result.tail_frames_dropped = dropped as u64;
-            let stem = rel.rsplit_once('.').map_or(rel, |(s, _)| s);
-            for (w, c) in windows.iter().enumerate() {
-                let n = c.joints();
-                let roots: Vec<DVec3> = c.translations.iter().step_by(n).copied().collect();
-                let theta = theta_from_rotations(n, &c.rotations, &roots);
-                let start = theta.start_position.to_array();
-                let mut h = Sha256::new();
-                h.update(skeleton.skeleton.as_bytes());
-                for v in &theta.values {
-                    h.update(v.to_le_bytes());
+    let stem = rel.rsplit_once('.').map_or(rel, |(s, _)| s);
+    for take in takes {
+        let mut clip = Clip::from_motion(&take.motion);
+        if let Err((stage, why)) = clean::run(&mut clip, pipeline) {
+            result.rejects.push(reject(stage, why.0));
+            continue;
+        }
+        let skeleton = skeleton_row(&clip, &subset, &species);
+        result
+            .unmapped
+            .extend(clip.unmapped.iter().map(|&j| clip.names[j].clone()));
+        let prefix = match &take.name {
+            Some(name) => format!("{source}/{stem}:{name}"),
+            None => format!("{source}/{stem}"),
+        };
+        match window::cut(&clip, pipeline.window, pipeline.min_frames) {
+            Err(why) => result.rejects.push(reject("window", why.0)),
+            Ok((windows, dropped)) => {
+                result.tail_frames_dropped += dropped as u64;
+                for (w, c) in windows.iter().enumerate() {
+                    let n = c.joints();
+                    let roots: Vec<DVec3> = c.translations.iter().step_by(n).copied().collect();
+                    let theta = theta_from_rotations(n, &c.rotations, &roots);
+                    let start = theta.start_position.to_array();
+                    let mut h = Sha256::new();
+                    h.update(skeleton.skeleton.as_bytes());
+                    for v in &theta.values {
+                        h.update(v.to_le_bytes());
+                    }
+                    for v in start {
+                        h.update(v.to_le_bytes());
+                    }
+                    result.motions.push(MotionRow {
+                        id: format!("{prefix}#{w}"),
+                        source: source.to_string(),
+                        subset: subset.clone(),
+                        species: species.clone(),
+                        split: split.clone(),
+                        skeleton: skeleton.skeleton.clone(),
+                        fps: c.fps(),
+                        frames: c.frames as i64,
+                        joints: n as i64,
+                        theta: theta.values,
+                        start_position: start,
+                        texts: Vec::new(),
+                        raw_path: rel.to_string(),
+                        raw_start_frame: c.raw_start_frame as i64,
+                        raw_sha256: result.sha256.clone(),
+                        passes: clip.passes.clone(),
+                        duplicate_of: None,
+                        diameter_raw: c.diameter_raw,
+                        content_hash: hex(&h.finalize()[..16]),
+                    });
                 }
-                for v in start {
-                    h.update(v.to_le_bytes());
-                }
-                result.motions.push(MotionRow {
-                    id: format!("{source}/{stem}#{w}"),
-                    source: source.to_string(),
-                    subset: subset.clone(),
-                    species: species.clone(),
-                    split: split.clone(),
-                    skeleton: skeleton.skeleton.clone(),
-                    fps: c.fps(),
-                    frames: c.frames as i64,
-                    joints: n as i64,
-                    theta: theta.values,
-                    start_position: start,
-                    texts: Vec::new(),
-                    raw_path: rel.to_string(),
-                    raw_start_frame: c.raw_start_frame as i64,
-                    raw_sha256: result.sha256.clone(),
-                    passes: clip.passes.clone(),
-                    duplicate_of: None,
-                    diameter_raw: c.diameter_raw,
-                    content_hash: hex(&h.finalize()[..16]),
-                });
             }
         }
+        result.skeletons.push(skeleton);
     }
-    result.skeleton = Some(skeleton);
     result
 }
 

@@ -27,7 +27,8 @@ pub use file::process_file;
 /// What a build reads and writes.
 #[derive(Clone, Debug)]
 pub struct BuildOptions {
-    /// The source kind (`bvh`), the first part of every clip id.
+    /// The source kind (`bvh`, `objaverse`, `truebones`), the first part of every clip id;
+    /// it picks the files read ([`source_extensions`]).
     pub source: String,
     pub input: PathBuf,
     pub out: PathBuf,
@@ -113,8 +114,24 @@ struct BuildInfo {
     shard: Option<(usize, usize)>,
 }
 
+/// The file extensions a source kind reads (ASCII case-insensitive).
+#[must_use]
+pub fn source_extensions(source: &str) -> &'static [&'static str] {
+    match source {
+        "objaverse" => &["glb", "gltf", "fbx", "bvh"],
+        "truebones" => &["fbx", "bvh"],
+        _ => &["bvh"],
+    }
+}
+
 /// Every `.bvh` file under `input`, as `/`-separated paths relative to it, sorted.
 pub fn discover(input: &Path) -> Result<Vec<String>, BuildError> {
+    discover_files(input, &["bvh"])
+}
+
+/// Every file under `input` with one of `extensions`, as `/`-separated paths relative to
+/// it, sorted.
+pub fn discover_files(input: &Path, extensions: &[&str]) -> Result<Vec<String>, BuildError> {
     let mut out = Vec::new();
     let mut stack = vec![input.to_path_buf()];
     while let Some(dir) = stack.pop() {
@@ -122,10 +139,11 @@ pub fn discover(input: &Path) -> Result<Vec<String>, BuildError> {
             let path = entry.map_err(io_err(&dir))?.path();
             if path.is_dir() {
                 stack.push(path);
-            } else if path
-                .extension()
-                .is_some_and(|e| e.eq_ignore_ascii_case("bvh"))
-            {
+            } else if path.extension().is_some_and(|e| {
+                extensions
+                    .iter()
+                    .any(|x| e.eq_ignore_ascii_case(std::ffi::OsStr::new(x)))
+            }) {
                 let rel = path.strip_prefix(input).unwrap_or(&path);
                 let parts: Vec<String> = rel
                     .components()
@@ -152,7 +170,7 @@ pub fn build(opts: &BuildOptions, progress: &dyn Progress) -> Result<Summary, Bu
             opts.input.display()
         )));
     }
-    let files = discover(&opts.input)?;
+    let files = discover_files(&opts.input, source_extensions(&opts.source))?;
     let size = opts.chunk_files.max(1);
     let chunks = files.len().div_ceil(size);
     let mine: Vec<usize> = (0..chunks)
@@ -257,10 +275,10 @@ fn build_chunk(
             }
         }
         motions.extend(r.motions);
-        if let Some(s) = r.skeleton {
+        for s in r.skeletons {
             skeletons.entry(s.skeleton.clone()).or_insert(s);
         }
-        rejects.extend(r.reject);
+        rejects.extend(r.rejects);
     }
     let skeletons: Vec<SkeletonRow> = skeletons.into_values().collect();
     shards::write_motions(&dir.join("motions.parquet"), &motions)?;

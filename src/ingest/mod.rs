@@ -1,3 +1,128 @@
-//! Reading raw motion files.
+//! Reading raw motion files: one dispatch by extension over the formats.
+//!
+//! A file holds one or more takes: a BVH file one (unnamed), an FBX file one per
+//! AnimationStack, a glTF / GLB file one per animation. [`read_path`] returns them in file
+//! order; `fps` is the rate scene formats (FBX, glTF) are sampled at (`None`: the file's
+//! own rate where it has one, else [`DEFAULT_FPS`]); BVH keeps its own frames.
 
 pub mod bvh;
+pub mod curve;
+pub mod fbx;
+pub mod gltf;
+pub mod scene;
+
+use std::path::{Path, PathBuf};
+
+use thiserror::Error;
+
+use crate::motion::Motion;
+
+/// The sampling rate of a scene file without a frame rate of its own (glTF has none).
+pub const DEFAULT_FPS: f64 = 30.0;
+
+/// The formats `uvu` reads, by file extension.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    Bvh,
+    Fbx,
+    Gltf,
+    // The AMASS / HumanML3D reader adds `Npz` here (and its arm in `read_path`).
+}
+
+impl Format {
+    /// The format of `path` by its extension (ASCII case-insensitive).
+    #[must_use]
+    pub fn of(path: &Path) -> Option<Format> {
+        let ext = path.extension()?.to_str()?.to_ascii_lowercase();
+        match ext.as_str() {
+            "bvh" => Some(Format::Bvh),
+            "fbx" => Some(Format::Fbx),
+            "gltf" | "glb" => Some(Format::Gltf),
+            _ => None,
+        }
+    }
+
+    /// The name `uvu info` prints: `bvh`, `fbx`, `gltf`.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Format::Bvh => "bvh",
+            Format::Fbx => "fbx",
+            Format::Gltf => "gltf",
+        }
+    }
+}
+
+/// One animation of a file, as a motion.
+#[derive(Clone, Debug)]
+pub struct Take {
+    /// The FBX stack or glTF animation name; `None` for BVH.
+    pub name: Option<String>,
+    pub motion: Motion,
+    /// What the reader tolerated or approximated.
+    pub warnings: Vec<String>,
+    /// BVH only: the value of `Frames:`.
+    pub frames_declared: Option<usize>,
+}
+
+/// Why a file gave no take.
+#[derive(Debug, Error)]
+pub enum IngestError {
+    #[error("{}: {err}", path.display())]
+    Io { path: PathBuf, err: std::io::Error },
+    #[error(transparent)]
+    Bvh(#[from] bvh::ReadError),
+    /// The file cannot be used; `reason` says why (e.g. "no animation").
+    #[error("{}: {reason}", path.display())]
+    Rejected { path: PathBuf, reason: String },
+}
+
+impl IngestError {
+    /// The reason without the path (what a reject row records).
+    #[must_use]
+    pub fn reason(&self) -> String {
+        match self {
+            IngestError::Io { err, .. } => err.to_string(),
+            IngestError::Bvh(bvh::ReadError::Io { err, .. }) => err.to_string(),
+            IngestError::Bvh(bvh::ReadError::Parse { err, .. }) => err.to_string(),
+            IngestError::Rejected { reason, .. } => reason.clone(),
+        }
+    }
+}
+
+/// Reads every take of the file at `path` (see the module doc for `fps`).
+pub fn read_path(path: &Path, fps: Option<f64>) -> Result<Vec<Take>, IngestError> {
+    let bytes = std::fs::read(path).map_err(|err| IngestError::Io {
+        path: path.to_path_buf(),
+        err,
+    })?;
+    read_bytes(path, &bytes, fps)
+}
+
+/// Reads every take of `bytes`, the contents of the file at `path` (the extension picks
+/// the format; glTF resolves external buffers relative to it).
+pub fn read_bytes(path: &Path, bytes: &[u8], fps: Option<f64>) -> Result<Vec<Take>, IngestError> {
+    let reject = |reason: String| IngestError::Rejected {
+        path: path.to_path_buf(),
+        reason,
+    };
+    match Format::of(path) {
+        Some(Format::Bvh) => {
+            let file = bvh::read(bytes).map_err(|err| bvh::ReadError::Parse {
+                path: path.to_path_buf(),
+                err,
+            })?;
+            Ok(vec![Take {
+                name: None,
+                motion: file.motion,
+                warnings: file.warnings,
+                frames_declared: file.frames_declared,
+            }])
+        }
+        Some(Format::Fbx) => fbx::read(bytes, fps).map_err(reject),
+        Some(Format::Gltf) => gltf::read(path, bytes, fps).map_err(reject),
+        None => Err(reject(
+            "not a motion file by its extension (.bvh, .fbx, .gltf, .glb)".into(),
+        )),
+    }
+}

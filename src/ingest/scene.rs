@@ -64,19 +64,15 @@ pub struct Rig {
 
 /// The rotation and uniform scale of a 3x3 matrix: columns normalized (Gram-Schmidt) into
 /// a rotation; the scale is the mean column length; `uniform` is false when the column
-/// lengths differ or the columns are not orthogonal (1e-6 relative); a mirrored matrix
-/// (negative determinant) has its third column flipped.
+/// lengths differ, the columns are not orthogonal (1e-4 relative, float32 data) or the matrix mirrors
+/// (negative determinant: the third column is then replaced by the cross product).
 fn split_rotation(m: DMat3) -> (DQuat, f64, bool) {
     let (a, b, c) = (m.x_axis, m.y_axis, m.z_axis);
     let lengths = [a.length(), b.length(), c.length()];
     let scale = (lengths[0] + lengths[1] + lengths[2]) / 3.0;
     let x = a.normalize_or_zero();
     let y = (b - x * x.dot(b)).normalize_or_zero();
-    let mut z = x.cross(y);
-    if z.dot(c) < 0.0 {
-        z = -z;
-    }
-    let tol = 1e-6 * scale.max(f64::MIN_POSITIVE);
+    let tol = 1e-4 * scale.max(f64::MIN_POSITIVE);
     let uniform = lengths.iter().all(|l| (l - scale).abs() <= tol)
         && a.dot(b).abs() <= tol * scale
         && a.dot(c).abs() <= tol * scale
@@ -121,7 +117,7 @@ pub fn motion_from_matrices(
             let own = s / rig.parents[j].map_or(1.0, |p| world_s[p]);
             if t == 0 {
                 scale0[j] = own;
-            } else if (own - scale0[j]).abs() > 1e-9 * scale0[j] {
+            } else if (own - scale0[j]).abs() > 1e-5 * scale0[j] {
                 animated_scale[j] = true;
             }
             world_q[j] = q;
@@ -178,7 +174,7 @@ fn to_motion(
             j == 0
                 || (1..frames).any(|t| {
                     let d = translations[t * n + j] - offsets[j];
-                    d.abs().max_element() > 1e-9 * (1.0 + offsets[j].length())
+                    d.abs().max_element() > 1e-6 * (1.0 + offsets[j].length())
                 })
         })
         .collect();

@@ -752,7 +752,7 @@ mod tests {
         assert!((m3 - DMat3::from_quat(rz(90.0)) * 2.0).abs_diff_eq(DMat3::ZERO, 1e-12));
         // A point: (1, 0, 1) -> Sp^-1 (1,0,0) -> S (2,0,0) -> Sp (2,0,1) -> Soff (2,0,6)
         // -> Rp^-1 (1,0,6) -> Rz(90) (0,1,6) -> Rp (1,1,6) -> Roff (1,2,6) -> T (11,2,6).
-        let v = l.matrix().transform_point3(DVec3::new(1.0, 0.0, 1.0));
+        let v = l.transform_point3(DVec3::new(1.0, 0.0, 1.0));
         assert!(v.distance(DVec3::new(11.0, 2.0, 6.0)) < 1e-12, "{v}");
     }
 

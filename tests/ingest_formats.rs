@@ -79,7 +79,11 @@ fn every_raw_fbx_and_gltf_file_is_read_or_rejected_with_its_reason() {
             match (want, &got) {
                 (Ok(n), Ok(takes)) => {
                     assert!(
-                        if exact { takes.len() == n } else { takes.len() >= n },
+                        if exact {
+                            takes.len() == n
+                        } else {
+                            takes.len() >= n
+                        },
                         "{rel}: {} takes, want {n}",
                         takes.len()
                     );
@@ -91,10 +95,20 @@ fn every_raw_fbx_and_gltf_file_is_read_or_rejected_with_its_reason() {
                     }
                 }
                 (Err(text), Err(e)) => {
-                    assert!(e.reason().contains(text), "{rel}: {:?} lacks {text:?}", e.reason());
-                    assert!(e.to_string().contains(path.file_name().unwrap().to_str().unwrap()));
+                    assert!(
+                        e.reason().contains(text),
+                        "{rel}: {:?} lacks {text:?}",
+                        e.reason()
+                    );
+                    assert!(
+                        e.to_string()
+                            .contains(path.file_name().unwrap().to_str().unwrap())
+                    );
                 }
-                (want, got) => panic!("{rel}: want {want:?}, got {:?}", got.as_ref().map(Vec::len).map_err(|e| e.reason())),
+                (want, got) => panic!(
+                    "{rel}: want {want:?}, got {:?}",
+                    got.as_ref().map(Vec::len).map_err(|e| e.reason())
+                ),
             }
             seen += 1;
         }
@@ -144,7 +158,11 @@ fn convert(input: &Path, take: &str, fps: &str) -> Motion {
         .args(["--take", take, "--fps", fps])
         .output()
         .unwrap();
-    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
     uvu::ingest::bvh::read_file(&out).unwrap().motion
 }
 
@@ -160,7 +178,9 @@ fn converted_clips_keep_the_scene_graphs_world_positions() {
         assert!(e < 1e-4, "Fox {name}: {e} diameters");
     }
     let cesium = raw(&data, "gltf/cesiumman_khronos/assets/CesiumMan.glb");
-    let (name, world) = uvu::ingest::gltf::world_matrices(&cesium, 30.0).unwrap().remove(0);
+    let (name, world) = uvu::ingest::gltf::world_matrices(&cesium, 30.0)
+        .unwrap()
+        .remove(0);
     let e = max_error(&convert(&cesium, &name, "30"), &world);
     assert!(e < 1e-4, "CesiumMan: {e} diameters");
     for rel in [
@@ -177,18 +197,19 @@ fn converted_clips_keep_the_scene_graphs_world_positions() {
     }
 }
 
-/// Joint world positions by name, frame-major, in units of the skeleton's diameter.
-fn positions_by_name(m: &Motion) -> HashMap<String, Vec<DVec3>> {
+/// Joint world positions by name, frame-major, each mapped by `f`.
+fn positions_by_name(m: &Motion, f: impl Fn(DVec3) -> DVec3) -> HashMap<String, Vec<DVec3>> {
     let (_, pos) = m.world();
     let n = m.skeleton.len();
-    let d = m.skeleton.diameter();
     m.skeleton
         .names
         .iter()
         .enumerate()
         .map(|(j, name)| {
-            let p = (0..m.frames).map(|t| pos[t * n + j] / d).collect();
-            (name.clone(), p)
+            (
+                name.clone(),
+                (0..m.frames).map(|t| f(pos[t * n + j])).collect(),
+            )
         })
         .collect()
 }
@@ -199,39 +220,56 @@ fn only_take(path: &Path, fps: f64) -> Take {
     takes.remove(0)
 }
 
-/// The largest distance between the joints two motions share, in diameter units.
-fn max_shared_distance(a: &Motion, b: &Motion, frames: usize) -> (f64, usize) {
-    let (pa, pb) = (positions_by_name(a), positions_by_name(b));
-    let mut worst: f64 = 0.0;
-    let mut shared = 0;
-    for (name, xs) in &pa {
-        let Some(ys) = pb.get(name) else { continue };
-        shared += 1;
-        for t in 0..frames {
-            worst = worst.max(xs[t].distance(ys[t]));
-        }
-    }
-    (worst, shared)
+/// The Hips-to-Head distance at frame 0.
+fn spine(p: &HashMap<String, Vec<DVec3>>) -> f64 {
+    p["Hips"][0].distance(p["Head"][0])
 }
 
+/// One animation exported by Blender 3.4 three ways (scripts/blender_export_sample.py):
+/// every joint of the source BVH must be at the same world position in each export.
+/// Blender writes FBX in its own unit (one scale factor, fitted on the Hips-Head
+/// distance of frame 0) and BVH in its Z-up world (mapped back to Y up: (x, y, z) ->
+/// (x, z, -y)); glTF is compared as it is.
 #[test]
 fn one_animation_exported_by_blender_as_fbx_gltf_and_bvh_gives_one_world_motion() {
-    let fbx = common::sample("blender_cmu_02_01.fbx");
-    let glb = common::sample("blender_cmu_02_01.glb");
-    let bvh = common::sample("blender_cmu_02_01.bvh");
-    let source = common::sample("blender_cmu_02_01.source.bvh");
-    let bvh = uvu::ingest::bvh::read_file(&bvh).unwrap().motion;
-    let source = uvu::ingest::bvh::read_file(&source).unwrap().motion;
-    let fps = bvh.fps();
-    let fbx = only_take(&fbx, fps).motion;
-    let glb = only_take(&glb, fps).motion;
-    let frames = bvh.frames.min(fbx.frames).min(glb.frames);
-    assert!(frames >= 30, "{frames} frames");
-    let joints = source.skeleton.len();
-    for (what, m) in [("fbx", &fbx), ("glb", &glb), ("blender bvh", &bvh)] {
-        let (e, shared) = max_shared_distance(&source, m, frames);
-        assert_eq!(shared, joints, "{what}: joints by name");
-        assert!(e < 1e-4, "{what} vs the source BVH: {e} diameters");
+    let sample = |ext: &str| common::sample(&format!("blender_cmu_02_01.{ext}"));
+    let source = uvu::ingest::bvh::read_file(&sample("source.bvh"))
+        .unwrap()
+        .motion;
+    let d = source.skeleton.diameter();
+    let src = positions_by_name(&source, |p| p / d);
+    let fps = source.fps();
+    let exports = [
+        ("fbx", only_take(&sample("fbx"), fps).motion, false),
+        ("glb", only_take(&sample("glb"), fps).motion, false),
+        (
+            "bvh",
+            uvu::ingest::bvh::read_file(&sample("bvh")).unwrap().motion,
+            true,
+        ),
+    ];
+    for (what, m, z_up) in &exports {
+        let raw = positions_by_name(m, |p| if *z_up { DVec3::new(p.x, p.z, -p.y) } else { p });
+        let scale = spine(&src) / spine(&raw);
+        let got = positions_by_name(m, |p| {
+            let p = if *z_up { DVec3::new(p.x, p.z, -p.y) } else { p };
+            p * scale
+        });
+        if *what == "glb" {
+            assert!((scale - 1.0).abs() < 1e-4, "glb scale {scale}");
+        }
+        let frames = source.frames.min(m.frames);
+        assert!(frames >= 30, "{what}: {frames} frames");
+        let mut worst: f64 = 0.0;
+        for (name, xs) in &src {
+            let ys = got
+                .get(name)
+                .unwrap_or_else(|| panic!("{what}: no joint {name}"));
+            for t in 0..frames {
+                worst = worst.max(xs[t].distance(ys[t]));
+            }
+        }
+        assert!(worst < 1e-4, "{what} vs the source BVH: {worst} diameters");
     }
 }
 
@@ -239,17 +277,34 @@ fn one_animation_exported_by_blender_as_fbx_gltf_and_bvh_gives_one_world_motion(
 fn info_lists_the_takes_and_refuses_ascii_fbx() {
     let dir = tempfile::tempdir().unwrap();
     let ascii = dir.path().join("ascii.fbx");
-    std::fs::write(&ascii, "; FBX 7.4.0 project file\nFBXHeaderExtension:  {\n}\n").unwrap();
+    std::fs::write(
+        &ascii,
+        "; FBX 7.4.0 project file\nFBXHeaderExtension:  {\n}\n",
+    )
+    .unwrap();
     let out = uvu().arg("info").arg(&ascii).output().unwrap();
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("ascii.fbx") && err.contains("ASCII FBX is not supported; save it as binary FBX"), "{err}");
+    assert!(
+        err.contains("ascii.fbx")
+            && err.contains("ASCII FBX is not supported; save it as binary FBX"),
+        "{err}"
+    );
     let Some(data) = common::data_dir() else {
         return;
     };
     let fox = raw(&data, "gltf/fox_khronos/store/Fox/glTF-Binary/Fox.glb");
-    let out = uvu().arg("info").arg(&fox).args(["--json", "--take", "Walk"]).output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = uvu()
+        .arg("info")
+        .arg(&fox)
+        .args(["--json", "--take", "Walk"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["format"], "gltf");
     assert_eq!(v["take"], "Walk");
@@ -278,15 +333,26 @@ fn build_objaverse_accounts_for_every_scene_file() {
         .arg(out.path())
         .output()
         .unwrap();
-    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
     let motions: Vec<_> = std::fs::read_dir(out.path())
         .unwrap()
         .map(|e| e.unwrap().path())
-        .filter(|p| p.file_name().unwrap().to_str().unwrap().starts_with("motions-"))
+        .filter(|p| {
+            p.file_name()
+                .unwrap()
+                .to_str()
+                .unwrap()
+                .starts_with("motions-")
+        })
         .flat_map(|p| uvu::shards::read_motions(&p).unwrap())
         .collect();
     let rejects = uvu::shards::read_rejects(&out.path().join("rejects.parquet")).unwrap();
-    let inputs = uvu::build::discover_files(&input, uvu::build::source_extensions("objaverse")).unwrap();
+    let inputs =
+        uvu::build::discover_files(&input, uvu::build::source_extensions("objaverse")).unwrap();
     for rel in &inputs {
         let clips = motions.iter().filter(|m| &m.raw_path == rel).count();
         let rejected = rejects.iter().filter(|r| &r.raw_path == rel).count();
@@ -302,5 +368,8 @@ fn build_objaverse_accounts_for_every_scene_file() {
         .iter()
         .find(|r| r.raw_path.ends_with("geno_lafan1/Geno.fbx"))
         .unwrap();
-    assert_eq!((geno.stage.as_str(), geno.reason.as_str()), ("read", "no animation"));
+    assert_eq!(
+        (geno.stage.as_str(), geno.reason.as_str()),
+        ("read", "no animation")
+    );
 }

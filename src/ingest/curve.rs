@@ -16,7 +16,10 @@ pub enum FbxInterp {
     /// next key's left slope, in value units per second (`KeyAttrDataFloat` 0 and 1).
     /// Tangent weights and TCB parameters are not applied: the segment is the unweighted
     /// Hermite curve of those two slopes.
-    Cubic { right_slope: f64, next_left_slope: f64 },
+    Cubic {
+        right_slope: f64,
+        next_left_slope: f64,
+    },
 }
 
 impl FbxInterp {

@@ -51,7 +51,8 @@ pub fn read(bytes: &[u8], fps: Option<f64>) -> Result<Vec<Take>, String> {
         .takes
         .into_iter()
         .map(|t| {
-            let (motion, mut warnings) = motion_from_matrices(&sampled.rig, 1.0 / sampled.fps, &t.local);
+            let (motion, mut warnings) =
+                motion_from_matrices(&sampled.rig, 1.0 / sampled.fps, &t.local);
             warnings.extend(t.warnings);
             Take {
                 name: Some(t.name),
@@ -367,9 +368,7 @@ impl Scene {
                         .to_string();
                     let mut p = template.clone();
                     p.extend(properties(obj));
-                    scene
-                        .models
-                        .insert(id, Model::from_props(name, kind, &p));
+                    scene.models.insert(id, Model::from_props(name, kind, &p));
                     scene.model_order.push(id);
                 }
                 "AnimationStack" => {
@@ -520,7 +519,8 @@ impl Scene {
             per_stack.push((stack, layers.len(), channels));
         }
         let joints = self.skeleton(&animated)?;
-        let index: HashMap<i64, usize> = joints.iter().enumerate().map(|(i, id)| (*id, i)).collect();
+        let index: HashMap<i64, usize> =
+            joints.iter().enumerate().map(|(i, id)| (*id, i)).collect();
         let mut above = Vec::new();
         let mut up = self.parent.get(&joints[0]).copied();
         while let Some(id) = up.filter(|id| self.models.contains_key(id)) {
@@ -530,7 +530,10 @@ impl Scene {
         above.reverse();
         let s = self.settings;
         let rig = Rig {
-            names: joints.iter().map(|id| self.models[id].name.clone()).collect(),
+            names: joints
+                .iter()
+                .map(|id| self.models[id].name.clone())
+                .collect(),
             parents: joints
                 .iter()
                 .map(|id| self.parent.get(id).and_then(|p| index.get(p)).copied())
@@ -596,7 +599,12 @@ impl Scene {
     }
 
     /// Model `id`'s local transform at `time` seconds.
-    fn evaluate(&self, id: i64, channels: Option<&[Option<[Channel<'_>; 3]>; 3]>, time: f64) -> DMat4 {
+    fn evaluate(
+        &self,
+        id: i64,
+        channels: Option<&[Option<[Channel<'_>; 3]>; 3]>,
+        time: f64,
+    ) -> DMat4 {
         let m = &self.models[&id];
         let value = |slot: usize, rest: DVec3| match channels.and_then(|c| c[slot].as_ref()) {
             None => rest,
@@ -617,7 +625,10 @@ enum Channel<'a> {
 }
 
 fn read_curve(node: NodeHandle<'_>) -> Result<FbxCurve, String> {
-    let child = |name: &str| node.first_child_by_name(name).and_then(|c| c.attributes().first().cloned());
+    let child = |name: &str| {
+        node.first_child_by_name(name)
+            .and_then(|c| c.attributes().first().cloned())
+    };
     let times: Vec<f64> = match child("KeyTime") {
         Some(AttributeValue::ArrI64(v)) => v.iter().map(|t| *t as f64 / KTIME_PER_SECOND).collect(),
         _ => Vec::new(),
@@ -657,7 +668,10 @@ fn read_curve(node: NodeHandle<'_>) -> Result<FbxCurve, String> {
         let count = counts.get(i).copied().unwrap_or(1).max(0) as usize;
         interp.extend(std::iter::repeat_n(FbxInterp::from_flags(f, d), count));
     }
-    interp.resize(times.len(), interp.last().copied().unwrap_or(FbxInterp::Linear));
+    interp.resize(
+        times.len(),
+        interp.last().copied().unwrap_or(FbxInterp::Linear),
+    );
     Ok(FbxCurve {
         times_s: times,
         values,
@@ -687,7 +701,11 @@ fn settings(node: Option<NodeHandle<'_>>) -> Settings {
     let p = node.map(properties).unwrap_or_default();
     let axis = |name: &str, sign: &str, default: i64| {
         let a = prop_i64(&p, name).unwrap_or(default).clamp(0, 2) as usize;
-        let s = if prop_i64(&p, sign).unwrap_or(1) < 0 { -1.0 } else { 1.0 };
+        let s = if prop_i64(&p, sign).unwrap_or(1) < 0 {
+            -1.0
+        } else {
+            1.0
+        };
         let mut v = DVec3::ZERO;
         v[a] = s;
         v
@@ -708,7 +726,9 @@ fn settings(node: Option<NodeHandle<'_>>) -> Settings {
         None => None,
     };
     Settings {
-        unit_scale: prop_f64(&p, "UnitScaleFactor").filter(|s| *s > 0.0).unwrap_or(1.0),
+        unit_scale: prop_f64(&p, "UnitScaleFactor")
+            .filter(|s| *s > 0.0)
+            .unwrap_or(1.0),
         axes,
         fps,
     }

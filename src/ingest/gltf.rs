@@ -103,15 +103,18 @@ fn load_buffers(path: &Path, gltf: &gltf::Gltf) -> Result<Vec<Vec<u8>>, String> 
                     .clone()
                     .ok_or_else(|| format!("buffer {}: no GLB BIN chunk", b.index()))?,
                 gltf::buffer::Source::Uri(uri) if uri.starts_with("data:") => {
-                    let (_, payload) = uri
-                        .split_once(";base64,")
-                        .ok_or_else(|| format!("buffer {}: a data: URI that is not base64", b.index()))?;
+                    let (_, payload) = uri.split_once(";base64,").ok_or_else(|| {
+                        format!("buffer {}: a data: URI that is not base64", b.index())
+                    })?;
                     base64::engine::general_purpose::STANDARD
                         .decode(payload)
                         .map_err(|e| format!("buffer {}: bad base64: {e}", b.index()))?
                 }
                 gltf::buffer::Source::Uri(uri) => {
-                    let file = path.parent().unwrap_or(Path::new("")).join(percent_decode(uri));
+                    let file = path
+                        .parent()
+                        .unwrap_or(Path::new(""))
+                        .join(percent_decode(uri));
                     std::fs::read(&file)
                         .map_err(|e| format!("buffer {}: {}: {e}", b.index(), file.display()))?
                 }
@@ -263,9 +266,9 @@ impl Skeleton {
             [first, rest @ ..] => {
                 // The lowest common ancestor of the top joints.
                 let chain = ancestors(*first);
-                let lca = chain.into_iter().find(|a| {
-                    rest.iter().all(|t| ancestors(*t).contains(a))
-                });
+                let lca = chain
+                    .into_iter()
+                    .find(|a| rest.iter().all(|t| ancestors(*t).contains(a)));
                 let lca = lca.ok_or("the skin's joints have no common ancestor node")?;
                 member[lca] = true;
                 lca
@@ -279,7 +282,14 @@ impl Skeleton {
             if member[n] {
                 order.push(n);
             }
-            stack.extend(nodes[n].children().map(|c| c.index()).collect::<Vec<_>>().into_iter().rev());
+            stack.extend(
+                nodes[n]
+                    .children()
+                    .map(|c| c.index())
+                    .collect::<Vec<_>>()
+                    .into_iter()
+                    .rev(),
+            );
         }
         let index: HashMap<usize, usize> = order.iter().enumerate().map(|(i, n)| (*n, i)).collect();
         let mut parents = Vec::with_capacity(order.len());
@@ -293,12 +303,20 @@ impl Skeleton {
             };
             folded.reverse();
             folded.push(n);
-            parents.push(if n == root { None } else { k.map(|k| index[&up[k]]) });
+            parents.push(if n == root {
+                None
+            } else {
+                k.map(|k| index[&up[k]])
+            });
             chain.push(folded);
         }
         let mut names: Vec<String> = order
             .iter()
-            .map(|&n| nodes[n].name().map_or_else(|| format!("node{n}"), str::to_string))
+            .map(|&n| {
+                nodes[n]
+                    .name()
+                    .map_or_else(|| format!("node{n}"), str::to_string)
+            })
             .collect();
         // BVH needs distinct names.
         let mut seen: HashMap<String, usize> = HashMap::new();
@@ -339,9 +357,9 @@ impl Skeleton {
         for k in 0..frames {
             let t = start + k as f64 / fps;
             for chain in &self.chain {
-                let m = chain
-                    .iter()
-                    .fold(DMat4::IDENTITY, |m, &n| m * node_matrix(&nodes[n], samplers.get(&n), t));
+                let m = chain.iter().fold(DMat4::IDENTITY, |m, &n| {
+                    m * node_matrix(&nodes[n], samplers.get(&n), t)
+                });
                 out.push(m);
             }
         }
@@ -350,7 +368,11 @@ impl Skeleton {
 }
 
 /// A node's local matrix at `t`: its rest transform with the animated parts replaced.
-fn node_matrix(node: &gltf::Node<'_>, samplers: Option<&[Option<GltfSampler>; 3]>, t: f64) -> DMat4 {
+fn node_matrix(
+    node: &gltf::Node<'_>,
+    samplers: Option<&[Option<GltfSampler>; 3]>,
+    t: f64,
+) -> DMat4 {
     let Some(s) = samplers else {
         let m = node.transform().matrix();
         return DMat4::from_cols_array_2d(&m.map(|c| c.map(f64::from)));

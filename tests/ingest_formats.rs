@@ -255,8 +255,13 @@ fn one_animation_exported_by_blender_as_fbx_gltf_and_bvh_gives_one_world_motion(
             let p = if *z_up { DVec3::new(p.x, p.z, -p.y) } else { p };
             p * scale
         });
-        if *what == "glb" {
-            assert!((scale - 1.0).abs() < 1e-4, "glb scale {scale}");
+        if *what != "fbx" {
+            // glTF and BVH keep the source's units: the fitted scale is 1 / diameter.
+            assert!(
+                (scale * d - 1.0).abs() < 1e-4,
+                "{what}: scale {}",
+                scale * d
+            );
         }
         let frames = source.frames.min(m.frames);
         assert!(frames >= 30, "{what}: {frames} frames");

@@ -7,7 +7,7 @@ use sha2::{Digest, Sha256};
 
 use crate::clean::{self, Clip, window};
 use crate::features::theta_from_rotations;
-use crate::ingest::bvh;
+use crate::ingest;
 use crate::pipeline::{Pipeline, hex};
 use crate::shards::{MotionRow, RejectRow, SkeletonRow};
 
@@ -15,7 +15,7 @@ use crate::shards::{MotionRow, RejectRow, SkeletonRow};
 pub struct FileResult {
     pub sha256: String,
     pub motions: Vec<MotionRow>,
-    /// The cleaned skeletons (also of clips rejected as too short).
+    /// The cleaned skeletons (also of clips and takes rejected as too short).
     pub skeletons: Vec<SkeletonRow>,
     pub rejects: Vec<RejectRow>,
     pub tail_frames_dropped: u64,
@@ -53,10 +53,24 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
     hex(&Sha256::digest(bytes))
 }
 
-/// Reads, cleans and cuts one file (`rel`, relative to `input`).
+/// Subset and species of a file: the pipeline's labels; for `truebones`, the species is
+/// the first folder of the path (its subset still comes from the labels).
+#[must_use]
+pub fn labels_of(rel: &str, source: &str, pipeline: &Pipeline) -> (String, String) {
+    let (subset, species) = pipeline.label(rel);
+    match rel.split_once('/') {
+        Some((folder, _)) if source == "truebones" => (subset, folder.to_string()),
+        _ => (subset, species),
+    }
+}
+
+/// Reads, cleans and cuts one file (`rel`, relative to `input`): every take of it (FBX
+/// stacks, glTF animations; a BVH file is one take), with ids
+/// `SOURCE/RELPATH[:TAKE]#WINDOW`. Scene formats are sampled at the pipeline's fps.
 #[must_use]
 pub fn process_file(input: &Path, rel: &str, source: &str, pipeline: &Pipeline) -> FileResult {
-    let bytes = match std::fs::read(input.join(rel)) {
+    let path = input.join(rel);
+    let bytes = match std::fs::read(&path) {
         Ok(b) => b,
         Err(e) => {
             let mut result = FileResult::new(String::new());
@@ -65,31 +79,38 @@ pub fn process_file(input: &Path, rel: &str, source: &str, pipeline: &Pipeline) 
         }
     };
     let mut result = FileResult::new(sha256_hex(&bytes));
-    let file = match bvh::read(&bytes) {
-        Ok(f) => f,
+    let takes = match ingest::read_bytes(&path, &bytes, Some(pipeline.fps)) {
+        Ok(t) => t,
         Err(e) => {
-            result.reject(rel, "read", e.to_string());
+            result.reject(rel, "read", e.reason());
             return result;
         }
     };
-    let mut clip = Clip::from_motion(&file.motion);
-    if let Err((stage, why)) = clean::run(&mut clip, pipeline) {
-        result.reject(rel, stage, why.0);
-        return result;
-    }
-    let (subset, species) = pipeline.label(rel);
+    let (subset, species) = labels_of(rel, source, pipeline);
     let split = split_of(rel, &subset, &species, pipeline);
-    let meta = ClipMeta {
-        source,
-        rel,
-        name: rel.rsplit_once('.').map_or(rel, |(s, _)| s),
-        subset: &subset,
-        species: &species,
-        split: &split,
-        reason_prefix: "",
-        texts: &|_, _| Vec::new(),
-    };
-    add_windows(&clip, &meta, pipeline, &mut result);
+    let stem = rel.rsplit_once('.').map_or(rel, |(s, _)| s);
+    for take in takes {
+        let (name, reason_prefix) = match &take.name {
+            Some(t) => (format!("{stem}:{t}"), format!("take {t}: ")),
+            None => (stem.to_string(), String::new()),
+        };
+        let mut clip = Clip::from_motion(&take.motion);
+        if let Err((stage, why)) = clean::run(&mut clip, pipeline) {
+            result.reject(rel, stage, format!("{reason_prefix}{}", why.0));
+            continue;
+        }
+        let meta = ClipMeta {
+            source,
+            rel,
+            name: &name,
+            subset: &subset,
+            species: &species,
+            split: &split,
+            reason_prefix: &reason_prefix,
+            texts: &|_, _| Vec::new(),
+        };
+        add_windows(&clip, &meta, pipeline, &mut result);
+    }
     result
 }
 

@@ -28,7 +28,8 @@ pub use file::{FileResult, process_file, skeleton_row, theta_row};
 /// What a build reads and writes.
 #[derive(Clone, Debug)]
 pub struct BuildOptions {
-    /// The source kind (`bvh`), the first part of every clip id.
+    /// The source kind (`bvh`, `objaverse`, `truebones`), the first part of every clip id;
+    /// it picks the files read ([`source_extensions`]).
     pub source: String,
     pub input: PathBuf,
     pub out: PathBuf,
@@ -149,6 +150,16 @@ struct BuildInfo {
     shard: Option<(usize, usize)>,
 }
 
+/// The file extensions a source kind reads (ASCII case-insensitive).
+#[must_use]
+pub fn source_extensions(source: &str) -> &'static [&'static str] {
+    match source {
+        "objaverse" => &["glb", "gltf", "fbx", "bvh"],
+        "truebones" => &["fbx", "bvh"],
+        _ => &["bvh"],
+    }
+}
+
 /// Every `.bvh` file under `input`, as `/`-separated paths relative to it, sorted.
 pub fn discover(input: &Path) -> Result<Vec<String>, BuildError> {
     discover_with(input, &["bvh"])
@@ -201,7 +212,7 @@ pub fn build(opts: &BuildOptions, progress: &dyn Progress) -> Result<Summary, Bu
     };
     let files = match &side {
         Some(ctx) => humanml3d::inputs(&opts.input, ctx)?,
-        None => discover(&opts.input)?,
+        None => discover_with(&opts.input, source_extensions(&opts.source))?,
     };
     let size = opts.chunk_files.max(1);
     let chunks = files.len().div_ceil(size);

@@ -89,6 +89,19 @@ pub enum AmassError {
     Invalid { path: String, message: String },
 }
 
+impl AmassError {
+    /// The message without the path (what a reject row records).
+    #[must_use]
+    pub fn reason(&self) -> String {
+        match self {
+            AmassError::Io { err, .. } => err.to_string(),
+            AmassError::Archive { message, .. } => format!("not an npz (zip) archive: {message}"),
+            AmassError::Key { key, message, .. } => format!("key `{key}`: {message}"),
+            AmassError::Invalid { message, .. } => message.clone(),
+        }
+    }
+}
+
 /// The parameters of an AMASS file, as stored (float32 values widened to f64).
 #[derive(Clone, Debug, PartialEq)]
 pub struct AmassFile {

@@ -378,3 +378,64 @@ fn build_objaverse_accounts_for_every_scene_file() {
         ("read", "no animation")
     );
 }
+
+#[test]
+fn build_truebones_takes_the_species_from_the_folder() {
+    let Some(data) = common::data_dir() else {
+        return;
+    };
+    let dog = common::bvh_files(&data.join("nonhuman/labrador"))
+        .into_iter()
+        .next()
+        .expect("a Labrador BVH");
+    let fbx = raw(
+        &data,
+        "fbx/assimp/test/models/FBX/animation_with_skeleton.fbx",
+    );
+    let input = tempfile::tempdir().unwrap();
+    for (from, to) in [
+        (dog.as_path(), "Dog/walk.bvh"),
+        (fbx.as_path(), "Raptor/run.fbx"),
+        (fbx.as_path(), "Raptor/notes.txt"),
+    ] {
+        let to = input.path().join(to);
+        std::fs::create_dir_all(to.parent().unwrap()).unwrap();
+        std::fs::copy(from, to).unwrap();
+    }
+    let out = tempfile::tempdir().unwrap();
+    let st = uvu()
+        .args(["build", "--source", "truebones", "--json", "--pipeline"])
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/truebones.toml"))
+        .arg("--input")
+        .arg(input.path())
+        .arg("--out")
+        .arg(out.path())
+        .output()
+        .unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    let summary: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
+    assert_eq!(summary["inputs"], 2, "the .txt is not an input: {summary}");
+    let motions = common::motions(out.path());
+    let species = |prefix: &str| -> Vec<(String, String)> {
+        motions
+            .iter()
+            .filter(|m| m.raw_path.starts_with(prefix))
+            .map(|m| (m.species.clone(), m.subset.clone()))
+            .collect()
+    };
+    let dogs = species("Dog/");
+    assert!(!dogs.is_empty() && dogs.iter().all(|(s, sub)| s == "Dog" && sub == "quadruped"));
+    let raptors = species("Raptor/");
+    assert!(!raptors.is_empty() && raptors.iter().all(|(s, _)| s == "Raptor"));
+    assert!(
+        motions
+            .iter()
+            .filter(|m| m.raw_path == "Raptor/run.fbx")
+            .all(|m| m.id.starts_with("truebones/Raptor/run:")),
+        "FBX ids carry the take"
+    );
+}

@@ -70,7 +70,7 @@ pub fn read(path: &Path, bytes: &[u8], fps: Option<f64>) -> Result<Vec<Take>, St
         let (motion, mut warnings) = motion_from_matrices(&skeleton.rig, 1.0 / fps, &local);
         warnings.extend(skeleton.warnings.iter().cloned());
         takes.push(Take {
-            name: Some(take_name(&anim)),
+            name: Some(take_name(anim)),
             motion,
             warnings,
             frames_declared: None,

@@ -7,7 +7,7 @@ use polars::prelude::*;
 
 use crate::build::BuildError;
 use crate::clean::Clip;
-use crate::features::{Theta, rotations_from_theta};
+use crate::features::Theta;
 use crate::motion::Motion;
 use crate::rotation::EulerOrder;
 use crate::shards::{self, MotionRow, ShardError, SkeletonRow};
@@ -124,12 +124,7 @@ pub fn clip_of(row: &MotionRow, s: &SkeletonRow) -> Clip {
         values: row.theta.clone(),
         start_position: DVec3::from_array(row.start_position),
     };
-    let (rotations, roots) = rotations_from_theta(&theta);
-    let translations = roots
-        .iter()
-        .flat_map(|&r| std::iter::once(r).chain(offsets[1..].iter().copied()))
-        .collect();
-    Clip {
+    let rest = Clip {
         names: s.names.clone(),
         canonical: s.canonical_names.clone(),
         unmapped: Vec::new(),
@@ -154,15 +149,19 @@ pub fn clip_of(row: &MotionRow, s: &SkeletonRow) -> Clip {
                 offset: vec3(&s.end_site_offsets, i),
             })
             .collect(),
-        moving: (0..j).map(|i| i == 0).collect(),
-        frame_time_s: 1.0 / row.fps,
-        frames: row.frames as usize,
-        rotations,
-        translations,
-        raw_start_frame: row.raw_start_frame as usize,
+        moving: Vec::new(),
+        frame_time_s: 0.0,
+        frames: 0,
+        rotations: Vec::new(),
+        translations: Vec::new(),
+        raw_start_frame: 0,
         raw_step: 1.0,
         diameter_raw: row.diameter_raw,
         passes: row.passes.clone(),
+    };
+    Clip {
+        raw_start_frame: row.raw_start_frame as usize,
+        ..rest.with_theta(&theta, 1.0 / row.fps)
     }
 }
 

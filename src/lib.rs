@@ -9,6 +9,7 @@ pub mod augment;
 pub mod build;
 pub mod clean;
 pub mod dataset;
+pub mod eval;
 pub mod features;
 pub mod ingest;
 pub mod kinematics;
@@ -19,6 +20,7 @@ pub mod pipeline;
 pub mod rotation;
 pub mod shards;
 pub mod skeleton;
+pub mod tokenize;
 
 pub use motion::Motion;
 pub use skeleton::{Channel, EndSite, Skeleton};

@@ -23,6 +23,10 @@ struct Cli {
     command: Command,
 }
 
+mod cli_model;
+
+use cli_model::ModelArgs;
+
 #[derive(Subcommand)]
 enum Command {
     /// Describe a motion file: joints, hierarchy, channels, frames, fps, diameter and
@@ -170,6 +174,102 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Tokenize a motion file: it is cleaned by the built-in BVH pipeline (diameter
+    /// units, canonical names, 30 fps) and encoded; CODES.json holds `model`, `fps`,
+    /// `frames` (T), `downsample` (r), `start_position` and `codes` (T/r lists of R ints,
+    /// T rounded up to a multiple of r by repeating the last frame).
+    Tokenize {
+        /// The motion file (any format `uvu info` reads).
+        input: PathBuf,
+        /// The CODES.json to write.
+        #[arg(short = 'o', long = "output")]
+        output: PathBuf,
+        #[command(flatten)]
+        model: ModelArgs,
+    },
+    /// Decode CODES.json onto a skeleton: FILE's cleaned rest pose, raw joint names and
+    /// units; frames and fps from CODES.json.
+    Decode {
+        /// A CODES.json from `uvu tokenize`.
+        codes: PathBuf,
+        /// The file whose skeleton the motion is decoded onto (any readable format).
+        #[arg(long, value_name = "FILE")]
+        skeleton: PathBuf,
+        /// The BVH file to write.
+        #[arg(short = 'o', long = "output")]
+        output: PathBuf,
+        #[command(flatten)]
+        model: ModelArgs,
+    },
+    /// Motion transfer: SRC's motion encoded and decoded onto TARGET's skeleton (its
+    /// cleaned rest pose, names and units).
+    Transfer {
+        /// The file whose motion is transferred.
+        src: PathBuf,
+        /// The file whose skeleton receives it (any readable format).
+        #[arg(long = "to", value_name = "TARGET")]
+        to: PathBuf,
+        /// The BVH file to write.
+        #[arg(short = 'o', long = "output")]
+        output: PathBuf,
+        #[command(flatten)]
+        model: ModelArgs,
+    },
+    /// Encode and decode a file on its own skeleton; write the result and print MPJPE,
+    /// MPJPE-NT (diameter units) and GeoDist (degrees) against the cleaned input.
+    Reconstruct {
+        /// The motion file.
+        input: PathBuf,
+        /// The BVH file to write.
+        #[arg(short = 'o', long = "output")]
+        output: PathBuf,
+        #[command(flatten)]
+        model: ModelArgs,
+        /// Print the metrics as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Evaluate tokenizers on a dataset split: every clip reconstructed on its skeleton,
+    /// MPJPE / MPJPE-NT / GeoDist per subset, and in the evaluator's space FID, diversity,
+    /// R-Precision@1/2/3 and the matching score (batches of 32, repeated with a 95%
+    /// interval). Writes metrics.json and prints a table (rows: models; columns: subset x
+    /// metric). With --check, compares two metrics files instead.
+    Eval {
+        /// The dataset folder.
+        #[arg(long, required_unless_present = "check")]
+        data: Option<PathBuf>,
+        /// A tokenizer folder; repeat for several (default: the shipped default NEC one).
+        #[arg(long = "model", value_name = "DIR")]
+        models: Vec<PathBuf>,
+        /// The evaluator folder (default: the shipped default evaluator).
+        #[arg(long, value_name = "DIR")]
+        evaluator: Option<PathBuf>,
+        /// The split to evaluate.
+        #[arg(long, default_value = "test", value_parser = ["test", "train", "all"])]
+        split: String,
+        /// The metrics.json to write.
+        #[arg(short = 'o', long = "output", required_unless_present = "check")]
+        output: Option<PathBuf>,
+        /// The table printed: md or csv.
+        #[arg(long, default_value = "md", value_parser = ["md", "csv"])]
+        table: String,
+        /// Repeats of the shuffled text metrics and diversity.
+        #[arg(long, default_value_t = 20)]
+        repeats: usize,
+        /// Compare BASELINE.json against --against: non-zero exit when a metric is worse by
+        /// more than --tolerance (relative), in its own direction.
+        #[arg(long, value_name = "BASELINE.json", requires = "against")]
+        check: Option<PathBuf>,
+        /// The metrics.json checked against the baseline.
+        #[arg(long, value_name = "metrics.json")]
+        against: Option<PathBuf>,
+        /// Relative tolerance of --check.
+        #[arg(long, default_value_t = 0.02)]
+        tolerance: f64,
+        /// ONNX Runtime intra-op threads (0: one per core).
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+    },
     /// List the cleaning passes, or print one's documentation.
     Passes {
         /// The pass to explain.
@@ -270,6 +370,54 @@ fn run(cli: Cli) -> Result<()> {
             bar.0.finish_and_clear();
             print_summary(&summary, json)
         }
+        Command::Tokenize {
+            input,
+            output,
+            model,
+        } => cli_model::tokenize(&input, &output, &model),
+        Command::Decode {
+            codes,
+            skeleton,
+            output,
+            model,
+        } => cli_model::decode(&codes, &skeleton, &output, &model),
+        Command::Transfer {
+            src,
+            to,
+            output,
+            model,
+        } => cli_model::transfer(&src, &to, &output, &model),
+        Command::Reconstruct {
+            input,
+            output,
+            model,
+            json,
+        } => cli_model::reconstruct(&input, &output, &model, json),
+        Command::Eval {
+            data,
+            models,
+            evaluator,
+            split,
+            output,
+            table,
+            repeats,
+            check,
+            against,
+            tolerance,
+            threads,
+        } => match (check, against) {
+            (Some(baseline), Some(against)) => cli_model::check(&baseline, &against, tolerance),
+            _ => cli_model::eval(&cli_model::EvalArgs {
+                data: data.context("--data is required")?,
+                models,
+                evaluator,
+                split,
+                output: output.context("-o is required")?,
+                table,
+                repeats,
+                threads,
+            }),
+        },
         Command::Passes { explain } => passes(explain.as_deref()),
     }
 }
@@ -286,11 +434,11 @@ fn parse_shard(text: &str) -> Result<(usize, usize)> {
 }
 
 /// An indicatif bar on stderr (hidden when stderr is not a terminal, or with --json).
-struct Bar(ProgressBar);
+pub(crate) struct Bar(pub(crate) ProgressBar);
 
 impl Bar {
     /// A bar counting `unit` (files, clips).
-    fn new(hidden: bool, unit: &str) -> Bar {
+    pub(crate) fn new(hidden: bool, unit: &str) -> Bar {
         let bar = if hidden {
             ProgressBar::hidden()
         } else {
@@ -494,7 +642,7 @@ fn passes(explain: Option<&str>) -> Result<()> {
     Ok(())
 }
 
-fn write_bvh(motion: &uvu::Motion, output: &Path) -> Result<()> {
+pub(crate) fn write_bvh(motion: &uvu::Motion, output: &Path) -> Result<()> {
     let text = bvh::to_string(motion);
     let tmp = output.with_extension("bvh.tmp");
     std::fs::write(&tmp, text).with_context(|| format!("writing {}", tmp.display()))?;

@@ -2,6 +2,7 @@
 
 use glam::{DQuat, DVec3};
 
+use crate::features::{Theta, rotations_from_theta};
 use crate::kinematics;
 use crate::motion::Motion;
 use crate::rotation::EulerOrder;
@@ -218,6 +219,40 @@ impl Clip {
             &roots,
             &self.rotations,
         )
+    }
+
+    /// This clip's skeleton moving as `theta` says: its frames, local rotations and root
+    /// path (every other joint keeps its offset), `frame_time_s` apart.
+    #[must_use]
+    pub fn with_theta(&self, theta: &Theta, frame_time_s: f64) -> Clip {
+        let (rotations, roots) = rotations_from_theta(theta);
+        let translations = roots
+            .iter()
+            .flat_map(|&r| std::iter::once(r).chain(self.offsets[1..].iter().copied()))
+            .collect();
+        Clip {
+            frames: theta.frames,
+            frame_time_s,
+            rotations,
+            translations,
+            moving: (0..self.joints()).map(|j| j == 0).collect(),
+            raw_start_frame: 0,
+            raw_step: 1.0,
+            ..self.clone()
+        }
+    }
+
+    /// The clip in raw file units: offsets, translations and End Sites times
+    /// `diameter_raw` (undoing the `scale` pass), `diameter_raw` then 1.
+    #[must_use]
+    pub fn in_raw_units(&self) -> Clip {
+        let k = self.diameter_raw;
+        let mut out = self.clone();
+        out.offsets.iter_mut().for_each(|o| *o *= k);
+        out.translations.iter_mut().for_each(|t| *t *= k);
+        out.end_sites.iter_mut().for_each(|e| e.offset *= k);
+        out.diameter_raw = 1.0;
+        out
     }
 
     /// A clip of frames `start..end` (clip frames).

@@ -4,6 +4,7 @@
 //! thread count.
 
 pub mod text;
+pub mod tokenizer;
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -14,6 +15,7 @@ use ort::session::builder::GraphOptimizationLevel;
 use thiserror::Error;
 
 pub use text::TextEncoder;
+pub use tokenizer::{Codes, Evaluator, ModelInfo, SkeletonInput, Tokenizer};
 
 /// Why a model could not be loaded or run.
 #[derive(Debug, Error)]

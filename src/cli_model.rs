@@ -1,0 +1,185 @@
+//! The model commands of the CLI: tokenize, decode, transfer, reconstruct, eval.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use serde_json::{Value, json};
+use uvu::build::Progress;
+use uvu::eval::{EvalOptions, EvalSet, EvaluatorSpace};
+use uvu::model::tokenizer::default_model;
+use uvu::model::{Evaluator, TextEncoder, Tokenizer, text};
+use uvu::tokenize::{self, CodesFile, Prepared};
+
+use crate::{Bar, write_bvh};
+
+/// The tokenizer to run and its threads.
+#[derive(clap::Args)]
+pub struct ModelArgs {
+    /// The tokenizer folder (default: the shipped default NEC tokenizer, models/*/model.json
+    /// with "default": true).
+    #[arg(long, value_name = "DIR")]
+    model: Option<PathBuf>,
+    /// ONNX Runtime intra-op threads (0: one per core).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+}
+
+impl ModelArgs {
+    fn load(&self) -> Result<Tokenizer> {
+        let dir = match &self.model {
+            Some(d) => d.clone(),
+            None => default_model("nec")?.dir,
+        };
+        Ok(Tokenizer::load(&dir, self.threads)?)
+    }
+}
+
+fn text_encoder(threads: usize) -> Result<TextEncoder> {
+    Ok(TextEncoder::load(&text::default_dir(), threads)?)
+}
+
+fn prepare(path: &Path, text: &mut TextEncoder) -> Result<Prepared> {
+    Ok(tokenize::prepare(path, None, text)?)
+}
+
+fn write_json(value: &impl serde::Serialize, output: &Path) -> Result<()> {
+    let tmp = output.with_extension("json.tmp");
+    std::fs::write(&tmp, serde_json::to_string_pretty(value)? + "\n")
+        .with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, output).with_context(|| format!("writing {}", output.display()))
+}
+
+pub fn tokenize(input: &Path, output: &Path, args: &ModelArgs) -> Result<()> {
+    let mut model = args.load()?;
+    let p = prepare(input, &mut text_encoder(args.threads)?)?;
+    write_json(&tokenize::tokenize(&mut model, &p)?, output)
+}
+
+pub fn decode(codes: &Path, skeleton: &Path, output: &Path, args: &ModelArgs) -> Result<()> {
+    let codes = CodesFile::load(codes)?;
+    let mut model = args.load()?;
+    if codes.downsample != model.downsample() {
+        bail!(
+            "the codes have downsample {}, the model {} has {}",
+            codes.downsample,
+            model.info.name,
+            model.downsample()
+        );
+    }
+    let target = prepare(skeleton, &mut text_encoder(args.threads)?)?;
+    let theta = tokenize::decode(&mut model, &codes, &target)?;
+    write_bvh(&tokenize::motion_on(&target, &theta, codes.fps), output)
+}
+
+pub fn transfer(src: &Path, to: &Path, output: &Path, args: &ModelArgs) -> Result<()> {
+    let mut model = args.load()?;
+    let mut text = text_encoder(args.threads)?;
+    let source = prepare(src, &mut text)?;
+    let target = prepare(to, &mut text)?;
+    let codes = tokenize::tokenize(&mut model, &source)?;
+    let theta = tokenize::decode(&mut model, &codes, &target)?;
+    write_bvh(&tokenize::motion_on(&target, &theta, codes.fps), output)
+}
+
+pub fn reconstruct(input: &Path, output: &Path, args: &ModelArgs, as_json: bool) -> Result<()> {
+    let mut model = args.load()?;
+    let p = prepare(input, &mut text_encoder(args.threads)?)?;
+    let (theta, e) = tokenize::reconstruct(&mut model, &p)?;
+    write_bvh(&tokenize::motion_on(&p, &theta, p.clip.fps()), output)?;
+    if as_json {
+        let v = json!({"model": model.info.name, "frames": p.theta.frames,
+            "mpjpe": e.mpjpe, "mpjpe_nt": e.mpjpe_nt, "geodist_deg": e.geodist_deg});
+        println!("{v}");
+    } else {
+        println!(
+            "{}: MPJPE {:.4}  MPJPE-NT {:.4} (diameter units)  GeoDist {:.2} deg  ({} frames, model {})",
+            input.display(),
+            e.mpjpe,
+            e.mpjpe_nt,
+            e.geodist_deg,
+            p.theta.frames,
+            model.info.name
+        );
+    }
+    Ok(())
+}
+
+pub struct EvalArgs {
+    pub data: PathBuf,
+    pub models: Vec<PathBuf>,
+    pub evaluator: Option<PathBuf>,
+    pub split: String,
+    pub output: PathBuf,
+    pub table: String,
+    pub repeats: usize,
+    pub threads: usize,
+}
+
+pub fn eval(a: &EvalArgs) -> Result<()> {
+    let models = if a.models.is_empty() {
+        vec![default_model("nec")?.dir]
+    } else {
+        a.models.clone()
+    };
+    let evaluator_dir = match &a.evaluator {
+        Some(d) => d.clone(),
+        None => default_model("evaluator")?.dir,
+    };
+    let mut text = text_encoder(a.threads)?;
+    let set = EvalSet::load(&a.data, &a.split, &mut text)?;
+    let mut evaluator = Evaluator::load(&evaluator_dir, a.threads)?;
+    let mut space = Some(EvaluatorSpace::new(&mut evaluator, &mut text, &set)?);
+    let opts = EvalOptions {
+        repeats: a.repeats,
+        ..EvalOptions::default()
+    };
+    let bar = Bar::new(false, "clips");
+    bar.set_total((set.clips.len() * models.len()) as u64);
+    let mut entries = Vec::new();
+    for dir in &models {
+        let mut model = Tokenizer::load(dir, a.threads)?;
+        let advance = |n: usize| bar.advance(n as u64);
+        entries.push(uvu::eval::model_metrics(
+            &mut model, &set, &mut space, &opts, &advance,
+        )?);
+    }
+    bar.0.finish_and_clear();
+    let metrics = json!({
+        "models": entries,
+        "data": a.data.display().to_string(),
+        "split": a.split,
+        "evaluator": space.as_ref().map(|s| s.evaluator.info.name.clone()),
+    });
+    write_json(&metrics, &a.output)?;
+    print!("{}", uvu::eval::table(&metrics, &a.table));
+    Ok(())
+}
+
+fn read_metrics(path: &Path) -> Result<Value> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("{}: not a metrics.json", path.display()))
+}
+
+pub fn check(baseline: &Path, against: &Path, tolerance: f64) -> Result<()> {
+    let worse = uvu::eval::check(&read_metrics(baseline)?, &read_metrics(against)?, tolerance);
+    if worse.is_empty() {
+        println!(
+            "{}: no metric worse than {} by more than {:.1}%",
+            against.display(),
+            baseline.display(),
+            100.0 * tolerance
+        );
+        return Ok(());
+    }
+    for w in &worse {
+        eprintln!("worse: {w}");
+    }
+    bail!(
+        "{} metric(s) of {} are worse than {} by more than {:.1}%",
+        worse.len(),
+        against.display(),
+        baseline.display(),
+        100.0 * tolerance
+    )
+}

@@ -1,0 +1,553 @@
+//! `uvu eval`: tokenizers reconstruct every clip of a dataset split on its own skeleton,
+//! and the metrics of DESIGN.md "Metrics" go into metrics.json (CONTRACTS.md), per model
+//! and subset, with a table in the shape of the paper's Table 1.
+//!
+//! Per subset: MPJPE, MPJPE-NT and GeoDist are means over all frames and joints of its
+//! clips (diameter units, degrees), their `ci95` the 95% half-width over clips. In the
+//! evaluator's space: FID between the embeddings of the true and the reconstructed clips,
+//! diversity of the reconstructions (300 pairs), and over the clips with text R-Precision
+//! @1/2/3 and the matching score (batches of 32, one caption drawn per clip), each repeated
+//! `repeats` times with seeded shuffles (mean and 95% half-width). Text metrics are null,
+//! with a note, for a subset with fewer than 32 clips with text; FID and diversity for one
+//! with fewer than 32 clips.
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::Path;
+
+use glam::DVec3;
+use serde_json::{Value, json};
+
+use crate::build::BuildError;
+use crate::dataset::motion_shards;
+use crate::features::Theta;
+use crate::metrics::{self, Matrix, MotionErrors, Rng, mean_ci95};
+use crate::model::tokenizer::pad_frames;
+use crate::model::{Codes, Evaluator, ModelError, SkeletonInput, TextEncoder, Tokenizer};
+use crate::shards::{self, SkeletonRow};
+
+/// R-Precision batch size and the least number of clips for the embedding metrics.
+pub const BATCH: usize = 32;
+/// Random pairs for diversity.
+pub const DIVERSITY_PAIRS: usize = 300;
+
+/// Why an evaluation could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum EvalError {
+    #[error(transparent)]
+    Data(#[from] BuildError),
+    #[error(transparent)]
+    Shard(#[from] shards::ShardError),
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    #[error("{0}")]
+    Invalid(String),
+}
+
+/// One clip to evaluate.
+pub struct EvalClip {
+    pub id: String,
+    pub subset: String,
+    /// Index into [`EvalSet::skeletons`].
+    pub skeleton: usize,
+    pub theta: Theta,
+    pub texts: Vec<String>,
+}
+
+/// The clips of a split and their skeletons (with the models' inputs).
+pub struct EvalSet {
+    pub clips: Vec<EvalClip>,
+    pub skeletons: Vec<SkeletonRow>,
+    pub inputs: Vec<SkeletonInput>,
+}
+
+/// The model-side input of a skeleton row: parents, offsets and name embeddings from
+/// `embed` (one vector per canonical name).
+#[must_use]
+pub fn skeleton_input(s: &SkeletonRow, embed: &HashMap<String, Vec<f32>>) -> SkeletonInput {
+    SkeletonInput {
+        parents: s.parents.iter().map(|&p| i64::from(p)).collect(),
+        offsets: s.offsets.clone(),
+        name_embeddings: s
+            .canonical_names
+            .iter()
+            .flat_map(|n| embed[n].iter().copied())
+            .collect(),
+    }
+}
+
+/// MiniLM embeddings of every distinct text.
+pub fn embed_all(
+    text: &mut TextEncoder,
+    texts: impl IntoIterator<Item = String>,
+) -> Result<HashMap<String, Vec<f32>>, ModelError> {
+    let mut distinct: Vec<String> = texts.into_iter().collect();
+    distinct.sort();
+    distinct.dedup();
+    let refs: Vec<&str> = distinct.iter().map(String::as_str).collect();
+    let vectors = text.encode(&refs)?;
+    Ok(distinct.into_iter().zip(vectors).collect())
+}
+
+impl EvalSet {
+    /// The clips of `split` (`all`: every clip) of the dataset in `data`, sorted by id.
+    pub fn load(data: &Path, split: &str, text: &mut TextEncoder) -> Result<EvalSet, EvalError> {
+        let skeletons = shards::read_skeletons(&data.join("skeletons.parquet"))?;
+        let index: HashMap<&str, usize> = skeletons
+            .iter()
+            .enumerate()
+            .map(|(i, s)| (s.skeleton.as_str(), i))
+            .collect();
+        let mut clips = Vec::new();
+        for path in motion_shards(data)? {
+            for row in shards::read_motions(&path)? {
+                if split != "all" && row.split != split {
+                    continue;
+                }
+                let skeleton = *index.get(row.skeleton.as_str()).ok_or_else(|| {
+                    EvalError::Invalid(format!(
+                        "{}: clip {}: skeleton {} is not in skeletons.parquet",
+                        path.display(),
+                        row.id,
+                        row.skeleton
+                    ))
+                })?;
+                let joints = skeletons[skeleton].parents.len();
+                clips.push(EvalClip {
+                    theta: Theta {
+                        frames: row.frames as usize,
+                        joints,
+                        values: row.theta,
+                        start_position: DVec3::from_array(row.start_position),
+                    },
+                    id: row.id,
+                    subset: row.subset,
+                    skeleton,
+                    texts: row.texts,
+                });
+            }
+        }
+        if clips.is_empty() {
+            return Err(EvalError::Invalid(format!(
+                "{}: no clips in split {split:?}",
+                data.display()
+            )));
+        }
+        clips.sort_by(|a, b| a.id.cmp(&b.id));
+        let names = skeletons.iter().flat_map(|s| s.canonical_names.clone());
+        let embed = embed_all(text, names)?;
+        let inputs = skeletons
+            .iter()
+            .map(|s| skeleton_input(s, &embed))
+            .collect();
+        Ok(EvalSet {
+            clips,
+            skeletons,
+            inputs,
+        })
+    }
+
+    /// Groups of clip indices that share a skeleton and a length, at most `BATCH` each.
+    fn batches(&self, frames: impl Fn(&EvalClip) -> usize) -> Vec<Vec<usize>> {
+        let mut groups: BTreeMap<(usize, usize), Vec<usize>> = BTreeMap::new();
+        for (i, c) in self.clips.iter().enumerate() {
+            groups.entry((c.skeleton, frames(c))).or_default().push(i);
+        }
+        groups
+            .into_values()
+            .flat_map(|g| g.chunks(BATCH).map(<[usize]>::to_vec).collect::<Vec<_>>())
+            .collect()
+    }
+}
+
+/// Each clip encoded and decoded on its own skeleton (cropped to its frames), or None
+/// where the model cannot take the skeleton. `progress` is called with clips done.
+pub fn reconstruct_all(
+    model: &mut Tokenizer,
+    set: &EvalSet,
+    progress: &dyn Fn(usize),
+) -> Result<Vec<Option<Theta>>, ModelError> {
+    let r = model.downsample();
+    let mut out: Vec<Option<Theta>> = (0..set.clips.len()).map(|_| None).collect();
+    for batch in set.batches(|c| c.theta.frames.div_ceil(r) * r) {
+        let skeleton = &set.inputs[set.clips[batch[0]].skeleton];
+        if model.check_joints(skeleton.joints()).is_ok() {
+            let padded: Vec<Theta> = batch
+                .iter()
+                .map(|&i| pad_frames(&set.clips[i].theta, r))
+                .collect();
+            let refs: Vec<&Theta> = padded.iter().collect();
+            let codes = model.encode(&refs, skeleton)?;
+            let code_refs: Vec<&Codes> = codes.iter().collect();
+            let decoded = model.decode(&code_refs, skeleton)?;
+            for (&i, values) in batch.iter().zip(decoded) {
+                let truth = &set.clips[i].theta;
+                let mut values = values;
+                values.truncate(truth.frames * truth.joints * 9);
+                out[i] = Some(Theta {
+                    values,
+                    ..truth.clone()
+                });
+            }
+        }
+        progress(batch.len());
+    }
+    Ok(out)
+}
+
+/// Evaluator embeddings of each clip's Theta (`thetas[i]` for clip i; None: skipped).
+pub fn embed_motions(
+    evaluator: &mut Evaluator,
+    set: &EvalSet,
+    thetas: &[Option<&Theta>],
+) -> Result<Vec<Option<Vec<f32>>>, ModelError> {
+    let mut out: Vec<Option<Vec<f32>>> = vec![None; set.clips.len()];
+    for batch in set.batches(|c| c.theta.frames) {
+        let batch: Vec<usize> = batch.into_iter().filter(|&i| thetas[i].is_some()).collect();
+        let Some(&first) = batch.first() else {
+            continue;
+        };
+        let values: Vec<&[f32]> = batch
+            .iter()
+            .map(|&i| thetas[i].map_or(&[][..], |t| &t.values[..]))
+            .collect();
+        let skeleton = &set.inputs[set.clips[first].skeleton];
+        let frames = set.clips[first].theta.frames;
+        let vectors = evaluator.embed_motions(&values, frames, skeleton)?;
+        for (&i, v) in batch.iter().zip(vectors) {
+            out[i] = Some(v);
+        }
+    }
+    Ok(out)
+}
+
+/// What the evaluator gives for a split: the true clips' embeddings and the evaluator
+/// embeddings of every clip's captions.
+pub struct EvaluatorSpace<'a> {
+    pub evaluator: &'a mut Evaluator,
+    pub real: Vec<Option<Vec<f32>>>,
+    /// Per clip, one embedding per caption.
+    pub texts: Vec<Vec<Vec<f32>>>,
+}
+
+impl EvaluatorSpace<'_> {
+    /// Embeds the true clips and the captions of `set`.
+    pub fn new<'a>(
+        evaluator: &'a mut Evaluator,
+        text: &mut TextEncoder,
+        set: &EvalSet,
+    ) -> Result<EvaluatorSpace<'a>, ModelError> {
+        let truths: Vec<Option<&Theta>> = set.clips.iter().map(|c| Some(&c.theta)).collect();
+        let real = embed_motions(evaluator, set, &truths)?;
+        let minilm = embed_all(text, set.clips.iter().flat_map(|c| c.texts.clone()))?;
+        let mut texts = Vec::with_capacity(set.clips.len());
+        for c in &set.clips {
+            let m: Vec<Vec<f32>> = c.texts.iter().map(|t| minilm[t].clone()).collect();
+            texts.push(evaluator.embed_texts(&m)?);
+        }
+        Ok(EvaluatorSpace {
+            evaluator,
+            real,
+            texts,
+        })
+    }
+}
+
+/// Options of an evaluation.
+#[derive(Clone, Debug)]
+pub struct EvalOptions {
+    pub repeats: usize,
+    pub seed: u64,
+}
+
+impl Default for EvalOptions {
+    fn default() -> Self {
+        EvalOptions {
+            repeats: 20,
+            seed: 0,
+        }
+    }
+}
+
+/// One model's entry of metrics.json (`id`, `variant`, `subsets`).
+pub fn model_metrics(
+    model: &mut Tokenizer,
+    set: &EvalSet,
+    space: &mut Option<EvaluatorSpace>,
+    opts: &EvalOptions,
+    progress: &dyn Fn(usize),
+) -> Result<Value, EvalError> {
+    let recon = reconstruct_all(model, set, progress)?;
+    let generated = match space {
+        Some(s) => {
+            let refs: Vec<Option<&Theta>> = recon.iter().map(Option::as_ref).collect();
+            Some(embed_motions(s.evaluator, set, &refs)?)
+        }
+        None => None,
+    };
+    let mut subsets = serde_json::Map::new();
+    let mut names: Vec<&str> = set.clips.iter().map(|c| c.subset.as_str()).collect();
+    names.sort_unstable();
+    names.dedup();
+    for subset in names {
+        let members: Vec<usize> = (0..set.clips.len())
+            .filter(|&i| set.clips[i].subset == subset)
+            .collect();
+        let frames: usize = members.iter().map(|&i| set.clips[i].theta.frames).sum();
+        let mut entry = json!({"clips": members.len(), "frames": frames});
+        if let Some(&bad) = members.iter().find(|&&i| recon[i].is_none()) {
+            let s = &set.skeletons[set.clips[bad].skeleton];
+            let why = model
+                .check_joints(s.parents.len())
+                .err()
+                .unwrap_or_default();
+            null_metrics(&mut entry, &format!("cannot take this subset: {why}"));
+        } else {
+            let errors: Vec<MotionErrors> = members
+                .iter()
+                .map(|&i| {
+                    let c = &set.clips[i];
+                    let s = &set.skeletons[c.skeleton];
+                    let parents: Vec<Option<usize>> =
+                        s.parents.iter().map(|&p| usize::try_from(p).ok()).collect();
+                    let offsets: Vec<DVec3> = s
+                        .offsets
+                        .chunks_exact(3)
+                        .map(|o| DVec3::new(o[0].into(), o[1].into(), o[2].into()))
+                        .collect();
+                    metrics::motion_errors(&parents, &offsets, &c.theta, recon[i].as_ref().unwrap())
+                })
+                .collect();
+            motion_entry(&mut entry, &errors);
+            match (space.as_ref(), generated.as_ref()) {
+                (Some(s), Some(g)) => embedding_entry(&mut entry, &members, s, g, opts),
+                _ => text_null(&mut entry, "no evaluator"),
+            }
+        }
+        subsets.insert(subset.to_string(), entry);
+    }
+    Ok(json!({
+        "id": model.info.name,
+        "variant": model.info.variant,
+        "subsets": subsets,
+    }))
+}
+
+fn null_metrics(entry: &mut Value, note: &str) {
+    for k in ["mpjpe", "mpjpe_nt", "geodist_deg"] {
+        entry[k] = Value::Null;
+    }
+    entry["ci95"] = json!({});
+    entry["repeats"] = json!(0);
+    text_null(entry, note);
+}
+
+fn text_null(entry: &mut Value, note: &str) {
+    for k in ["r_precision", "fid", "matching_score", "diversity"] {
+        entry[k] = Value::Null;
+    }
+    entry["note"] = json!(note);
+}
+
+fn motion_entry(entry: &mut Value, errors: &[MotionErrors]) {
+    let total: usize = errors.iter().map(|e| e.count).sum();
+    let weighted = |f: fn(&MotionErrors) -> f64| {
+        errors.iter().map(|e| f(e) * e.count as f64).sum::<f64>() / total.max(1) as f64
+    };
+    let half = |f: fn(&MotionErrors) -> f64| {
+        let v: Vec<f64> = errors.iter().map(f).collect();
+        mean_ci95(&v).1
+    };
+    let metric: [(&str, fn(&MotionErrors) -> f64); 3] = [
+        ("mpjpe", |e| e.mpjpe),
+        ("mpjpe_nt", |e| e.mpjpe_nt),
+        ("geodist_deg", |e| e.geodist_deg),
+    ];
+    let mut ci = serde_json::Map::new();
+    for (k, f) in metric {
+        entry[k] = json!(weighted(f));
+        ci.insert(k.to_string(), json!(half(f)));
+    }
+    entry["ci95"] = Value::Object(ci);
+}
+
+fn embedding_entry(
+    entry: &mut Value,
+    members: &[usize],
+    space: &EvaluatorSpace,
+    generated: &[Option<Vec<f32>>],
+    opts: &EvalOptions,
+) {
+    let rows = |v: &[Option<Vec<f32>>], idx: &[usize]| -> Matrix {
+        let r: Vec<Vec<f32>> = idx.iter().filter_map(|&i| v[i].clone()).collect();
+        Matrix::from_rows(&r)
+    };
+    let mut notes = Vec::new();
+    entry["repeats"] = json!(opts.repeats);
+    if members.len() < BATCH {
+        entry["fid"] = Value::Null;
+        entry["diversity"] = Value::Null;
+        notes.push(format!(
+            "FID and diversity need at least {BATCH} clips, the subset has {}",
+            members.len()
+        ));
+    } else {
+        let real = rows(&space.real, members);
+        let generated_m = rows(generated, members);
+        entry["fid"] = json!(metrics::fid(&real, &generated_m));
+        let mut rng = Rng::new(opts.seed);
+        let d: Vec<f64> = (0..opts.repeats)
+            .filter_map(|_| metrics::diversity(&generated_m, DIVERSITY_PAIRS, &mut rng))
+            .collect();
+        let (m, h) = mean_ci95(&d);
+        entry["diversity"] = json!(m);
+        entry["ci95"]["diversity"] = json!(h);
+    }
+    let with_text: Vec<usize> = members
+        .iter()
+        .copied()
+        .filter(|&i| !space.texts[i].is_empty())
+        .collect();
+    if with_text.len() < BATCH {
+        entry["r_precision"] = Value::Null;
+        entry["matching_score"] = Value::Null;
+        notes.push(format!(
+            "text metrics need at least {BATCH} clips with text, the subset has {}",
+            with_text.len()
+        ));
+    } else {
+        let motion = rows(generated, &with_text);
+        let mut rng = Rng::new(opts.seed ^ 0x9e37_79b9);
+        let mut runs = Vec::new();
+        for _ in 0..opts.repeats {
+            let captions: Vec<Vec<f32>> = with_text
+                .iter()
+                .map(|&i| space.texts[i][rng.below(space.texts[i].len())].clone())
+                .collect();
+            let text = Matrix::from_rows(&captions);
+            runs.extend(metrics::retrieval(&text, &motion, BATCH, &mut rng));
+        }
+        let stat = |f: &dyn Fn(&metrics::Retrieval) -> f64| {
+            let v: Vec<f64> = runs.iter().map(f).collect();
+            mean_ci95(&v)
+        };
+        let r: Vec<(f64, f64)> = (0..3).map(|k| stat(&|x| x.r_precision[k])).collect();
+        let (ms, ms_h) = stat(&|x| x.matching_score);
+        entry["r_precision"] = json!([r[0].0, r[1].0, r[2].0]);
+        entry["matching_score"] = json!(ms);
+        entry["ci95"]["r_precision"] = json!([r[0].1, r[1].1, r[2].1]);
+        entry["ci95"]["matching_score"] = json!(ms_h);
+    }
+    if !notes.is_empty() {
+        entry["note"] = json!(notes.join("; "));
+    }
+}
+
+/// The metrics of metrics.json as a table: one row per model, columns subset x {MPJPE,
+/// MPJPE-NT, GeoDist, R@1, R@3, FID}; `md` or `csv`.
+pub fn table(metrics: &Value, format: &str) -> String {
+    let models = metrics["models"].as_array().cloned().unwrap_or_default();
+    let mut subsets: Vec<String> = models
+        .iter()
+        .flat_map(|m| {
+            m["subsets"]
+                .as_object()
+                .map(|o| o.keys().cloned().collect::<Vec<_>>())
+                .unwrap_or_default()
+        })
+        .collect();
+    subsets.sort();
+    subsets.dedup();
+    let cols = ["MPJPE", "MPJPE-NT", "GeoDist", "R@1", "R@3", "FID"];
+    let mut header = vec!["model".to_string()];
+    for s in &subsets {
+        header.extend(cols.iter().map(|c| format!("{s} {c}")));
+    }
+    let mut lines = Vec::new();
+    let num = |v: &Value, digits: usize| {
+        v.as_f64()
+            .map_or("-".to_string(), |x| format!("{x:.digits$}"))
+    };
+    for m in &models {
+        let mut row = vec![m["id"].as_str().unwrap_or("?").to_string()];
+        for s in &subsets {
+            let e = &m["subsets"][s];
+            row.push(num(&e["mpjpe"], 4));
+            row.push(num(&e["mpjpe_nt"], 4));
+            row.push(num(&e["geodist_deg"], 2));
+            row.push(num(&e["r_precision"][0], 3));
+            row.push(num(&e["r_precision"][2], 3));
+            row.push(num(&e["fid"], 3));
+        }
+        lines.push(row);
+    }
+    if format == "csv" {
+        std::iter::once(header)
+            .chain(lines)
+            .map(|r| r.join(","))
+            .collect::<Vec<_>>()
+            .join("\n")
+            + "\n"
+    } else {
+        let mut out = format!(
+            "| {} |\n|{}\n",
+            header.join(" | "),
+            "---|".repeat(header.len())
+        );
+        for r in lines {
+            out.push_str(&format!("| {} |\n", r.join(" | ")));
+        }
+        out
+    }
+}
+
+/// Lower is better for these; higher for `r_precision`; `diversity` is not gated.
+const LOWER: [&str; 5] = ["mpjpe", "mpjpe_nt", "geodist_deg", "fid", "matching_score"];
+
+/// Every metric of `against` worse than `baseline`'s by more than `tolerance` (relative),
+/// in its own direction; a model, subset or metric of the baseline that `against` lacks
+/// (or has null) counts as a regression too.
+#[must_use]
+pub fn check(baseline: &Value, against: &Value, tolerance: f64) -> Vec<String> {
+    let mut out = Vec::new();
+    let empty = Vec::new();
+    let models = against["models"].as_array().unwrap_or(&empty);
+    for b in baseline["models"].as_array().unwrap_or(&empty) {
+        let id = b["id"].as_str().unwrap_or("?");
+        let Some(a) = models.iter().find(|m| m["id"] == b["id"]) else {
+            out.push(format!("{id}: missing"));
+            continue;
+        };
+        for (subset, bs) in b["subsets"].as_object().into_iter().flatten() {
+            let as_ = &a["subsets"][subset];
+            let mut pairs: Vec<(String, &Value, &Value, bool)> = LOWER
+                .iter()
+                .map(|k| (k.to_string(), &bs[*k], &as_[*k], true))
+                .collect();
+            for k in 0..3 {
+                pairs.push((
+                    format!("r_precision@{}", k + 1),
+                    &bs["r_precision"][k],
+                    &as_["r_precision"][k],
+                    false,
+                ));
+            }
+            for (name, bv, av, lower) in pairs {
+                let Some(bx) = bv.as_f64() else { continue };
+                let Some(ax) = av.as_f64() else {
+                    out.push(format!("{id} {subset} {name}: {bx} -> null"));
+                    continue;
+                };
+                let slack = tolerance * bx.abs();
+                let worse = if lower {
+                    ax > bx + slack
+                } else {
+                    ax < bx - slack
+                };
+                if worse {
+                    out.push(format!("{id} {subset} {name}: {bx} -> {ax}"));
+                }
+            }
+        }
+    }
+    out
+}

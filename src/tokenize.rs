@@ -1,0 +1,187 @@
+//! `uvu tokenize / decode / transfer / reconstruct`: a motion file is read, cleaned by the
+//! built-in BVH pipeline (the build's passes: diameter units, canonical names, its fps),
+//! turned into Theta and run through a tokenizer; decoded motions are written on the
+//! target file's cleaned skeleton in that file's units and raw joint names.
+
+use std::path::Path;
+
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+
+use crate::build::{skeleton_row, theta_row};
+use crate::clean::{self, Clip};
+use crate::eval::{embed_all, skeleton_input};
+use crate::features::Theta;
+use crate::ingest;
+use crate::metrics::{MotionErrors, motion_errors};
+use crate::model::tokenizer::pad_frames;
+use crate::model::{Codes, ModelError, SkeletonInput, TextEncoder, Tokenizer};
+use crate::motion::Motion;
+use crate::pipeline::LoadedPipeline;
+
+/// A motion file made ready for a model.
+pub struct Prepared {
+    /// The cleaned clip (diameter units).
+    pub clip: Clip,
+    pub theta: Theta,
+    pub input: SkeletonInput,
+}
+
+/// Why a file could not be tokenized or decoded.
+#[derive(Debug, thiserror::Error)]
+pub enum TokenizeError {
+    #[error(transparent)]
+    Ingest(#[from] ingest::IngestError),
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    #[error("{0}")]
+    Invalid(String),
+}
+
+/// Reads `path` (its first take, or the one `take` names), cleans it with the built-in
+/// pipeline and computes its Theta and the models' skeleton input.
+pub fn prepare(
+    path: &Path,
+    take: Option<&str>,
+    text: &mut TextEncoder,
+) -> Result<Prepared, TokenizeError> {
+    let takes = ingest::read_path(path, None)?;
+    let chosen = match take {
+        None => takes.into_iter().next(),
+        Some(name) => takes.into_iter().find(|t| t.name.as_deref() == Some(name)),
+    }
+    .ok_or_else(|| {
+        TokenizeError::Invalid(format!(
+            "{}: no take {}",
+            path.display(),
+            take.unwrap_or("at all")
+        ))
+    })?;
+    let pipeline = LoadedPipeline::builtin().pipeline;
+    let mut clip = Clip::from_motion(&chosen.motion);
+    clean::run(&mut clip, &pipeline).map_err(|(stage, why)| {
+        TokenizeError::Invalid(format!(
+            "{}: rejected by {stage}: {}",
+            path.display(),
+            why.0
+        ))
+    })?;
+    let row = skeleton_row(&clip, "", "");
+    let (values, start, _) = theta_row(&clip, &row.skeleton);
+    let embed = embed_all(text, row.canonical_names.iter().cloned())?;
+    Ok(Prepared {
+        theta: Theta {
+            frames: clip.frames,
+            joints: clip.joints(),
+            values,
+            start_position: DVec3::from_array(start),
+        },
+        input: skeleton_input(&row, &embed),
+        clip,
+    })
+}
+
+/// CODES.json (CONTRACTS.md).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CodesFile {
+    pub model: String,
+    pub fps: f64,
+    /// T, the frames before padding to a multiple of `downsample`.
+    pub frames: usize,
+    pub downsample: usize,
+    pub start_position: [f64; 3],
+    /// T/r (rounded up) lists of R ints.
+    pub codes: Vec<Vec<i64>>,
+}
+
+impl CodesFile {
+    /// Reads and checks a CODES.json.
+    pub fn load(path: &Path) -> Result<CodesFile, TokenizeError> {
+        let bad = |m: String| TokenizeError::Invalid(format!("{}: {m}", path.display()));
+        let text = std::fs::read_to_string(path).map_err(|e| bad(e.to_string()))?;
+        let file: CodesFile = serde_json::from_str(&text).map_err(|e| {
+            bad(format!(
+                "line {}: {e} (not a CODES.json of `uvu tokenize`)",
+                e.line()
+            ))
+        })?;
+        let depth = file.codes.first().map_or(0, Vec::len);
+        if file.codes.iter().any(|c| c.len() != depth) || depth == 0 {
+            return Err(bad(
+                "every step needs the same number (R >= 1) of codes".into()
+            ));
+        }
+        if file.codes.len() * file.downsample < file.frames || !(file.fps > 0.0) {
+            return Err(bad(format!(
+                "{} steps of {} frames cannot hold {} frames at {} fps",
+                file.codes.len(),
+                file.downsample,
+                file.frames,
+                file.fps
+            )));
+        }
+        Ok(file)
+    }
+
+    fn codes(&self) -> Codes {
+        Codes {
+            steps: self.codes.len(),
+            depth: self.codes.first().map_or(0, Vec::len),
+            values: self.codes.iter().flatten().copied().collect(),
+        }
+    }
+}
+
+/// The codes of a prepared clip.
+pub fn tokenize(model: &mut Tokenizer, p: &Prepared) -> Result<CodesFile, TokenizeError> {
+    let r = model.downsample();
+    let padded = pad_frames(&p.theta, r);
+    let codes = model.encode(&[&padded], &p.input)?.remove(0);
+    Ok(CodesFile {
+        model: model.info.name.clone(),
+        fps: p.clip.fps(),
+        frames: p.theta.frames,
+        downsample: r,
+        start_position: p.theta.start_position.to_array(),
+        codes: codes.rows(),
+    })
+}
+
+/// Theta of codes decoded onto `target`'s skeleton, cropped to the file's frames.
+pub fn decode(
+    model: &mut Tokenizer,
+    codes: &CodesFile,
+    target: &Prepared,
+) -> Result<Theta, TokenizeError> {
+    let mut values = model.decode(&[&codes.codes()], &target.input)?.remove(0);
+    let joints = target.input.joints();
+    values.truncate(codes.frames * joints * 9);
+    Ok(Theta {
+        frames: codes.frames,
+        joints,
+        values,
+        start_position: DVec3::from_array(codes.start_position),
+    })
+}
+
+/// Theta on `target`'s skeleton as a motion in the target file's units, raw names.
+#[must_use]
+pub fn motion_on(target: &Prepared, theta: &Theta, fps: f64) -> Motion {
+    target
+        .clip
+        .with_theta(theta, 1.0 / fps)
+        .in_raw_units()
+        .to_motion(false)
+}
+
+/// A prepared clip encoded and decoded on its own skeleton, with its errors.
+pub fn reconstruct(
+    model: &mut Tokenizer,
+    p: &Prepared,
+) -> Result<(Theta, MotionErrors), TokenizeError> {
+    let codes = tokenize(model, p)?;
+    let theta = decode(model, &codes, p)?;
+    let parents = &p.clip.parents;
+    let errors = motion_errors(parents, &p.clip.offsets, &p.theta, &theta);
+    Ok((theta, errors))
+}

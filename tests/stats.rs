@@ -39,7 +39,7 @@ fn build_stats_and_export_on_the_samples() {
     ] {
         assert!(summary.get(key).is_some(), "summary lacks {key}: {summary}");
     }
-    assert_eq!(summary["inputs"], 3);
+    assert_eq!(summary["inputs"], 5);
     let stats = uvu(&["stats", "--data", ds.to_str().unwrap()]);
     insta::assert_snapshot!(String::from_utf8(stats.stdout).unwrap());
     let json = uvu(&["stats", "--data", ds.to_str().unwrap(), "--json"]);
@@ -98,7 +98,7 @@ fn a_rerun_resumes_and_gives_the_same_files() {
     build_samples(&ds);
     let first = std::fs::read(ds.join("motions-00000.parquet")).unwrap();
     let again = build_samples(&ds);
-    assert_eq!(again["resumed_inputs"], 3);
+    assert_eq!(again["resumed_inputs"], 5);
     assert_eq!(
         std::fs::read(ds.join("motions-00000.parquet")).unwrap(),
         first

@@ -1,0 +1,335 @@
+//! The model commands (issue 7) on the shipped models: tokenize / decode / transfer /
+//! reconstruct on the bundled samples, eval and eval --check on a dataset built from them.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use common::uvu;
+use serde_json::Value;
+use uvu::model::{ModelInfo, TextEncoder, Tokenizer, text};
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn sample(name: &str) -> String {
+    root().join("samples").join(name).display().to_string()
+}
+
+fn model(name: &str) -> PathBuf {
+    root().join("models").join(name)
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn json_of(path: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+fn info(path: &Path) -> Value {
+    serde_json::from_slice(&uvu(&["info", s(path), "--json"]).stdout).unwrap()
+}
+
+const WALK: &str = "cmu_02_01_walk.bvh";
+const DOG: &str = "labrador_walkrun_007_first120.bvh";
+
+#[test]
+fn tokenize_writes_codes_and_decode_puts_them_on_a_skeleton() {
+    let dir = tempfile::tempdir().unwrap();
+    let codes = dir.path().join("codes.json");
+    // No --model: the shipped default NEC tokenizer.
+    uvu(&["tokenize", &sample(WALK), "-o", s(&codes)]);
+    let c = json_of(&codes);
+    let nec = ModelInfo::load(&model("nec-rvq6")).unwrap();
+    let q = nec.quantizer.as_ref().unwrap();
+    let (frames, r) = (
+        c["frames"].as_u64().unwrap() as usize,
+        nec.downsample.unwrap(),
+    );
+    assert_eq!(c["model"], "nec-rvq6");
+    assert_eq!(c["fps"], 30.0);
+    assert_eq!(c["downsample"], r);
+    assert_eq!(c["start_position"].as_array().unwrap().len(), 3);
+    let rows = c["codes"].as_array().unwrap();
+    assert_eq!(rows.len(), frames.div_ceil(r));
+    for row in rows {
+        let row = row.as_array().unwrap();
+        assert_eq!(row.len(), q.depth);
+        assert!(
+            row.iter()
+                .all(|v| (v.as_u64().unwrap() as usize) < q.codebook_size)
+        );
+    }
+    // Decoded onto the dog: its names, frames and fps from the codes.
+    let out = dir.path().join("dog.bvh");
+    uvu(&[
+        "decode",
+        s(&codes),
+        "--skeleton",
+        &sample(DOG),
+        "-o",
+        s(&out),
+    ]);
+    let got = info(&out);
+    let dog = info(Path::new(&sample(DOG)));
+    assert_eq!(got["frames"], frames);
+    assert_eq!(got["fps"], 30.0);
+    let dog_names = dog["names"].as_array().unwrap();
+    assert!(
+        got["names"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|n| dog_names.contains(n))
+    );
+    // Its diameter is the dog's, within the cleaning's dropped joints.
+    let ratio = got["diameter"].as_f64().unwrap() / dog["diameter"].as_f64().unwrap();
+    assert!((0.5..=1.0 + 1e-9).contains(&ratio), "{ratio}");
+}
+
+#[test]
+fn reconstruct_prints_what_the_library_computes() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("walk.bvh");
+    let printed = uvu(&[
+        "reconstruct",
+        &sample(WALK),
+        "-o",
+        s(&out),
+        "--model",
+        s(&model("nec-rvq6")),
+        "--json",
+    ]);
+    let printed: Value = serde_json::from_slice(&printed.stdout).unwrap();
+    let mut text = TextEncoder::load(&text::default_dir(), 1).unwrap();
+    let p = uvu::tokenize::prepare(Path::new(&sample(WALK)), None, &mut text).unwrap();
+    let mut tok = Tokenizer::load(&model("nec-rvq6"), 1).unwrap();
+    let (theta, e) = uvu::tokenize::reconstruct(&mut tok, &p).unwrap();
+    for (k, v) in [
+        ("mpjpe", e.mpjpe),
+        ("mpjpe_nt", e.mpjpe_nt),
+        ("geodist_deg", e.geodist_deg),
+    ] {
+        let x = printed[k].as_f64().unwrap();
+        assert!(
+            v.is_finite() && (x - v).abs() <= 1e-6 * v.abs().max(1e-9),
+            "{k}: {x} vs {v}"
+        );
+    }
+    // The written file is that Theta on the input's skeleton, in the input's units.
+    let back = uvu::ingest::bvh::read_file(&out).unwrap().motion;
+    let want = uvu::tokenize::motion_on(&p, &theta, 30.0);
+    assert_eq!(back.frames, p.theta.frames);
+    assert!(uvu::features::max_position_error(&back, &want) < 1e-6 * p.clip.diameter_raw);
+    // Its world positions over the input's diameter give back the errors' own positions.
+    let pos = uvu::metrics::positions(
+        &p.clip.parents,
+        &p.clip.offsets,
+        &theta,
+        theta.start_position,
+        true,
+    );
+    let (_, world) = back.world();
+    let worst = pos
+        .iter()
+        .zip(&world)
+        .map(|(a, b)| a.distance(*b / p.clip.diameter_raw))
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-6, "{worst}");
+}
+
+#[test]
+fn transfer_is_tokenize_then_decode_onto_the_target() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("walk_on_dog.bvh");
+    uvu(&[
+        "transfer",
+        &sample(WALK),
+        "--to",
+        &sample(DOG),
+        "-o",
+        s(&out),
+    ]);
+    let codes = dir.path().join("codes.json");
+    uvu(&["tokenize", &sample(WALK), "-o", s(&codes)]);
+    let decoded = dir.path().join("decoded.bvh");
+    uvu(&[
+        "decode",
+        s(&codes),
+        "--skeleton",
+        &sample(DOG),
+        "-o",
+        s(&decoded),
+    ]);
+    // The same motion (CODES.json's start position is parsed back to within an ulp).
+    let a = uvu::ingest::bvh::read_file(&out).unwrap().motion;
+    let b = uvu::ingest::bvh::read_file(&decoded).unwrap().motion;
+    assert_eq!(a.skeleton, b.skeleton);
+    let d = uvu::features::max_position_error(&a, &b);
+    assert!(d < 1e-9 * a.skeleton.diameter(), "{d}");
+    let got = info(&out);
+    assert_eq!(got["frames"], json_of(&codes)["frames"]);
+    assert!(
+        got["joints"].as_u64().unwrap() > 20,
+        "the dog's skeleton: {got}"
+    );
+}
+
+/// The samples built into a dataset folder.
+fn samples_dataset(dir: &Path) -> PathBuf {
+    let ds = dir.join("ds");
+    uvu(&[
+        "build",
+        "--source",
+        "bvh",
+        "--input",
+        s(&root().join("samples")),
+        "--out",
+        s(&ds),
+        "--json",
+    ]);
+    ds
+}
+
+#[test]
+fn eval_writes_metrics_json_and_check_catches_a_regression() {
+    let dir = tempfile::tempdir().unwrap();
+    let ds = samples_dataset(dir.path());
+    let metrics = dir.path().join("metrics.json");
+    let out = uvu(&[
+        "eval",
+        "--data",
+        s(&ds),
+        "--split",
+        "all",
+        "--model",
+        s(&model("nec-rvq6")),
+        "--model",
+        s(&model("zeropad-rvq6")),
+        "-o",
+        s(&metrics),
+        "--repeats",
+        "3",
+    ]);
+    let table = String::from_utf8(out.stdout).unwrap();
+    assert!(table.starts_with("| model |"), "{table}");
+    assert!(table.contains("| nec-rvq6 |") && table.contains("| zeropad-rvq6 |"));
+    let m = json_of(&metrics);
+    let models = m["models"].as_array().unwrap();
+    assert_eq!(models.len(), 2);
+    assert_eq!(models[0]["variant"], "nec-rvq");
+    assert_eq!(models[1]["variant"], "zeropad-rvq");
+    for entry in models[0]["subsets"].as_object().unwrap().values() {
+        for k in ["mpjpe", "mpjpe_nt", "geodist_deg"] {
+            assert!(entry[k].as_f64().unwrap() >= 0.0, "{k}: {entry}");
+            assert!(entry["ci95"][k].as_f64().is_some());
+        }
+        assert!(entry["clips"].as_u64().unwrap() > 0);
+        // The samples have no text and fewer than 32 clips.
+        assert!(entry["r_precision"].is_null() && entry["fid"].is_null());
+        assert!(entry["note"].as_str().unwrap().contains("32"));
+    }
+    // The same run again is deterministic, and checks clean against itself.
+    let again = dir.path().join("again.json");
+    uvu(&[
+        "eval",
+        "--data",
+        s(&ds),
+        "--split",
+        "all",
+        "--model",
+        s(&model("nec-rvq6")),
+        "--model",
+        s(&model("zeropad-rvq6")),
+        "-o",
+        s(&again),
+        "--repeats",
+        "3",
+    ]);
+    assert_eq!(json_of(&again)["models"], m["models"]);
+    uvu(&["eval", "--check", s(&metrics), "--against", s(&again)]);
+    // A baseline 10% better on one MPJPE makes --check fail and name it.
+    let mut better = m.clone();
+    let subset = better["models"][0]["subsets"]
+        .as_object()
+        .unwrap()
+        .keys()
+        .next()
+        .unwrap()
+        .clone();
+    let mpjpe = &mut better["models"][0]["subsets"][&subset]["mpjpe"];
+    *mpjpe = Value::from(mpjpe.as_f64().unwrap() * 0.9);
+    let baseline = dir.path().join("baseline.json");
+    std::fs::write(&baseline, better.to_string()).unwrap();
+    let st = Command::new(env!("CARGO_BIN_EXE_uvu"))
+        .args(["eval", "--check", s(&baseline), "--against", s(&metrics)])
+        .output()
+        .unwrap();
+    assert!(!st.status.success());
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert!(err.contains(&format!("nec-rvq6 {subset} mpjpe")), "{err}");
+    // Within the tolerance it passes.
+    uvu(&[
+        "eval",
+        "--check",
+        s(&baseline),
+        "--against",
+        s(&metrics),
+        "--tolerance",
+        "0.2",
+    ]);
+}
+
+#[test]
+fn bad_models_and_codes_are_clear_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |args: &[&str]| {
+        let o = Command::new(env!("CARGO_BIN_EXE_uvu"))
+            .args(args)
+            .output()
+            .unwrap();
+        assert!(!o.status.success(), "{args:?}");
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    let out = dir.path().join("x.json");
+    let err = run(&[
+        "tokenize",
+        &sample(WALK),
+        "-o",
+        s(&out),
+        "--model",
+        s(dir.path()),
+    ]);
+    assert!(err.contains("model.json"), "{err}");
+    let err = run(&[
+        "tokenize",
+        &sample(WALK),
+        "-o",
+        s(&out),
+        "--model",
+        s(&model("evaluator")),
+    ]);
+    assert!(err.contains("not a tokenizer"), "{err}");
+    let codes = dir.path().join("codes.json");
+    std::fs::write(
+        &codes,
+        "{\n  \"model\": \"x\",\n  \"fps\": 30\n  \"frames\": 3}",
+    )
+    .unwrap();
+    let err = run(&[
+        "decode",
+        s(&codes),
+        "--skeleton",
+        &sample(DOG),
+        "-o",
+        s(&out),
+    ]);
+    assert!(
+        err.contains("codes.json") && err.contains("line 4"),
+        "{err}"
+    );
+}

@@ -56,6 +56,21 @@ pub struct Pipeline {
     /// Labels by path prefix (relative to `--input`); the longest matching prefix wins.
     #[serde(default)]
     pub labels: Vec<Label>,
+    /// Captions from file names and the CMU index (src/build/captions.rs).
+    #[serde(default)]
+    pub captions: CaptionRules,
+}
+
+/// A pipeline's `[captions]` table.
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CaptionRules {
+    /// Bandai and Labrador file-name captions.
+    #[serde(default)]
+    pub file_names: bool,
+    /// The CMU trial index CSV, relative to `--input`.
+    #[serde(default)]
+    pub cmu_index: Option<String>,
 }
 
 /// How clips are split into train / val / test.

@@ -5,6 +5,7 @@ use std::path::Path;
 use glam::DVec3;
 use sha2::{Digest, Sha256};
 
+use super::captions::Captions;
 use crate::clean::{self, Clip, window};
 use crate::features::theta_from_rotations;
 use crate::ingest;
@@ -66,9 +67,16 @@ pub fn labels_of(rel: &str, source: &str, pipeline: &Pipeline) -> (String, Strin
 
 /// Reads, cleans and cuts one file (`rel`, relative to `input`): every take of it (FBX
 /// stacks, glTF animations; a BVH file is one take), with ids
-/// `SOURCE/RELPATH[:TAKE]#WINDOW`. Scene formats are sampled at the pipeline's fps.
+/// `SOURCE/RELPATH[:TAKE]#WINDOW`. Scene formats are sampled at the pipeline's fps; every
+/// window carries the file's caption, if `captions` give one.
 #[must_use]
-pub fn process_file(input: &Path, rel: &str, source: &str, pipeline: &Pipeline) -> FileResult {
+pub fn process_file(
+    input: &Path,
+    rel: &str,
+    source: &str,
+    pipeline: &Pipeline,
+    captions: &Captions,
+) -> FileResult {
     let path = input.join(rel);
     let bytes = match std::fs::read(&path) {
         Ok(b) => b,
@@ -89,6 +97,7 @@ pub fn process_file(input: &Path, rel: &str, source: &str, pipeline: &Pipeline) 
     let (subset, species) = labels_of(rel, source, pipeline);
     let split = split_of(rel, &subset, &species, pipeline);
     let stem = rel.rsplit_once('.').map_or(rel, |(s, _)| s);
+    let caption: Vec<String> = captions.caption(rel).into_iter().collect();
     for take in takes {
         let (name, reason_prefix) = match &take.name {
             Some(t) => (format!("{stem}:{t}"), format!("take {t}: ")),
@@ -107,7 +116,7 @@ pub fn process_file(input: &Path, rel: &str, source: &str, pipeline: &Pipeline) 
             species: &species,
             split: &split,
             reason_prefix: &reason_prefix,
-            texts: &|_, _| Vec::new(),
+            texts: &|_, _| caption.clone(),
         };
         add_windows(&clip, &meta, pipeline, &mut result);
     }

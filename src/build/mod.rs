@@ -10,6 +10,7 @@
 //! `skeletons.parquet`, `rejects.parquet` and `manifest.json`. A build without `--shard`
 //! merges itself, so one build and N merged workers give the same bytes.
 
+pub mod captions;
 mod file;
 pub mod humanml3d;
 
@@ -214,6 +215,7 @@ pub fn build(opts: &BuildOptions, progress: &dyn Progress) -> Result<Summary, Bu
         Some(ctx) => humanml3d::inputs(&opts.input, ctx)?,
         None => discover_with(&opts.input, source_extensions(&opts.source))?,
     };
+    let captions = captions::Captions::load(&opts.pipeline.pipeline.captions, &opts.input)?;
     let size = opts.chunk_files.max(1);
     let chunks = files.len().div_ceil(size);
     let mine: Vec<usize> = (0..chunks)
@@ -238,10 +240,14 @@ pub fn build(opts: &BuildOptions, progress: &dyn Progress) -> Result<Summary, Bu
     let mut resumed = 0;
     for &k in &mine {
         let inputs = &files[k * size..((k + 1) * size).min(files.len())];
-        if chunk_is_done(opts, k, inputs, side.as_ref())? {
+        let side = Side {
+            humanml3d: side.as_ref(),
+            captions: &captions,
+        };
+        if chunk_is_done(opts, k, inputs, &side)? {
             resumed += inputs.len();
         } else {
-            build_chunk(opts, k, inputs, side.as_ref(), progress)?;
+            build_chunk(opts, k, inputs, &side, progress)?;
         }
     }
     let mut summary = if opts.shard.is_none() {
@@ -266,7 +272,7 @@ fn chunk_is_done(
     opts: &BuildOptions,
     k: usize,
     inputs: &[String],
-    side: Option<&humanml3d::Context>,
+    side: &Side,
 ) -> Result<bool, BuildError> {
     let done = chunk_dir(&opts.out, k).join("done.json");
     let Ok(text) = std::fs::read_to_string(&done) else {
@@ -290,24 +296,31 @@ fn chunk_is_done(
     Ok(same)
 }
 
-fn side_sha256(side: Option<&humanml3d::Context>) -> String {
-    side.map_or(String::new(), |c| c.sha256.clone())
+/// What a chunk reads besides its inputs: HumanML3D's side files, the caption rules.
+struct Side<'a> {
+    humanml3d: Option<&'a humanml3d::Context>,
+    captions: &'a captions::Captions,
+}
+
+fn side_sha256(side: &Side) -> String {
+    let h = side.humanml3d.map_or("", |c| c.sha256.as_str());
+    format!("{h}{}", side.captions.sha256)
 }
 
 fn build_chunk(
     opts: &BuildOptions,
     k: usize,
     inputs: &[String],
-    side: Option<&humanml3d::Context>,
+    side: &Side,
     progress: &dyn Progress,
 ) -> Result<(), BuildError> {
     let pipeline = &opts.pipeline.pipeline;
     let results: Vec<file::FileResult> = inputs
         .par_iter()
         .map(|rel| {
-            let r = match side {
+            let r = match side.humanml3d {
                 Some(ctx) => humanml3d::process(&opts.input, rel, ctx, pipeline),
-                None => process_file(&opts.input, rel, &opts.source, pipeline),
+                None => process_file(&opts.input, rel, &opts.source, pipeline, side.captions),
             };
             progress.advance(1);
             r

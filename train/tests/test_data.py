@@ -120,3 +120,16 @@ def test_rest_pose_randomization_on_real_clips(shards):
         after, _ = forward_kinematics(new_theta, parents, new_off)
         torch.testing.assert_close(after, before, atol=1e-9, rtol=0)
         assert (new_off - offsets).abs().max() > 1e-3, c.id
+
+
+def test_the_builds_captions_are_these_labels(shards):
+    """pipelines/dev.toml's [captions] (src/build/captions.rs) write into `texts` exactly
+    the labels necro.labels derives from raw paths: one rule, two implementations."""
+    _, clips = shards
+    path = CORPUS / CMU_INDEX
+    if not path.exists():
+        pytest.skip(f"SKIPPED: {path} is absent")
+    cmu = read_cmu_index(path)
+    assert any(c.texts for c in clips), "a dataset built before [captions]: rebuild it"
+    for c in clips:
+        assert (c.texts[0] if c.texts else None) == label(c.raw_path, cmu), c.raw_path

@@ -9,7 +9,8 @@
 //! @1/2/3 and the matching score (batches of 32, one caption drawn per clip), each repeated
 //! `repeats` times with seeded shuffles (mean and 95% half-width). Text metrics are null,
 //! with a note, for a subset with fewer than 32 clips with text; FID and diversity for one
-//! with fewer than 32 clips.
+//! with fewer than 32 clips. Each model's `timing` gives the frames it encoded and decoded
+//! and the wall time of that (batches of one skeleton and length, up to 32 clips).
 
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
@@ -276,7 +277,13 @@ pub fn model_metrics(
     opts: &EvalOptions,
     progress: &dyn Fn(usize),
 ) -> Result<Value, EvalError> {
+    let started = std::time::Instant::now();
     let recon = reconstruct_all(model, set, progress)?;
+    let seconds = started.elapsed().as_secs_f64();
+    let frames: usize = (0..set.clips.len())
+        .filter(|&i| recon[i].is_some())
+        .map(|i| set.clips[i].theta.frames)
+        .sum();
     let generated = match space {
         Some(s) => {
             let refs: Vec<Option<&Theta>> = recon.iter().map(Option::as_ref).collect();
@@ -329,6 +336,8 @@ pub fn model_metrics(
         "id": model.info.name,
         "variant": model.info.variant,
         "subsets": subsets,
+        "timing": {"frames": frames, "encode_decode_seconds": seconds,
+            "frames_per_second": frames as f64 / seconds.max(1e-9)},
     }))
 }
 

@@ -387,6 +387,17 @@ def load_run(run: Path):
     return cfg, pre, model, state
 
 
+def load_weights(folder: Path):
+    """(config, main model in eval mode) from an exported folder's weights.pt."""
+    from .train import build_main
+
+    state = torch.load(folder / "weights.pt", map_location="cpu", weights_only=False)
+    cfg = RunConfig.from_dict(state["config"])
+    model = build_main(cfg, None, state["extra"])
+    model.load_state_dict(state["main"])
+    return cfg, model.eval()
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(
         prog="python -m necro.export",
@@ -412,6 +423,11 @@ def main(argv: list[str] | None = None) -> None:
     meta = model_json(cfg, files, args.out, args.default, state["extra"])
     (args.out / "model.json").write_text(json.dumps(meta, indent=2) + "\n")
     (args.out / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2) + "\n")
+    # The PyTorch weights too, for the eager-mode comparisons (scripts/bench_tokenizer.py).
+    torch.save(
+        {"config": cfg.to_dict(), "extra": state["extra"], "main": main_model.state_dict()},
+        args.out / "weights.pt",
+    )
     summary = state.get("summary", {})
     (args.out / "card.md").write_text(card(cfg, summary, meta, str(state.get("data", "?"))))
     print(json.dumps({"out": str(args.out), "parity": meta["parity"]}, indent=2))

@@ -1,7 +1,11 @@
 #!/usr/bin/env bash
 # The main job on the bundled samples (samples/, CMU and Tencent Labrador): build a
 # dataset from them, print its tables, augment it (rest poses, mirror, topology), export a
-# cleaned and an augmented clip back to BVH, and describe and convert each raw file. Everything goes to out/examples/.
+# cleaned and an augmented clip back to BVH, describe and convert each raw file (BVH, FBX,
+# GLB), then run the shipped tokenizer: tokenize, decode, transfer a walk onto the dog,
+# reconstruct, and evaluate both shipped tokenizers on the dataset. The model commands need
+# the Python side's ONNX Runtime and text encoder: scripts/setup-python.sh (idempotent;
+# about 15 minutes the first time) makes them. Everything goes to out/examples/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -16,9 +20,18 @@ $uvu export --data "$out/dataset" --clip "bvh/cmu_02_01_walk#0" -o "$out/cmu_02_
 $uvu info "$out/cmu_02_01_walk_clean.bvh"
 $uvu augment --data "$out/dataset" --out "$out/augmented" --rest-pose 2 --mirror --topology 2
 $uvu export --data "$out/augmented" --clip "bvh/cmu_02_01_walk#0+mirror#0" -o "$out/cmu_02_01_walk_mirrored.bvh"
-for f in samples/*.bvh; do
-    name=$(basename "$f" .bvh)
+for f in samples/*.bvh samples/*.fbx samples/*.glb; do
+    name=$(basename "$f")
     $uvu info "$f" --json > "$out/raw/$name.json"
     $uvu convert "$f" -o "$out/raw/$name.bvh"
 done
+bash scripts/setup-python.sh
+walk=samples/cmu_02_01_walk.bvh
+dog=samples/labrador_walkrun_007_first120.bvh
+$uvu tokenize "$walk" -o "$out/walk.codes.json"
+$uvu decode "$out/walk.codes.json" --skeleton "$walk" -o "$out/walk_decoded.bvh"
+$uvu transfer "$walk" --to "$dog" -o "$out/walk_on_dog.bvh"
+$uvu reconstruct "$dog" -o "$out/dog_reconstructed.bvh"
+$uvu eval --data "$out/dataset" --split all --model models/nec-rvq6 --model models/zeropad-rvq6 \
+    -o "$out/metrics.json"
 echo "wrote the dataset to $out/dataset and the files to $out/"

@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# The metric regression (issue 7): rebuild the bundled evaluation set (samples/) and, where
+# ../shared/data is present, the dev corpus' test split; evaluate the shipped tokenizers
+# with the shipped evaluator; `uvu eval --check` each against its committed metrics/ file
+# (2% relative tolerance, each metric in its own direction). UPDATE=1 rewrites metrics/
+# instead (after retraining a shipped model).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+uvu=./target/debug/uvu
+out=out/ci-eval
+rm -rf "$out"
+mkdir -p "$out" metrics
+models=(--model models/nec-rvq6 --model models/zeropad-rvq6 --evaluator models/evaluator)
+check() {
+    local name=$1
+    shift
+    $uvu eval "$@" "${models[@]}" -o "$out/$name.json"
+    if [ "${UPDATE:-0}" = 1 ]; then
+        cp "$out/$name.json" "metrics/$name.json"
+    else
+        $uvu eval --check "metrics/$name.json" --against "$out/$name.json"
+    fi
+}
+$uvu build --source bvh --input samples --pipeline pipelines/samples.toml --out "$out/samples" --json >/dev/null
+check samples --data "$out/samples" --split all
+if [ -d ../shared/data ]; then
+    $uvu build --source bvh --input ../shared/data --pipeline pipelines/dev.toml --out "$out/dev" --json >/dev/null
+    check dev-test --data "$out/dev" --split test
+else
+    echo "SKIPPED: the dev test split regression needs ../shared/data"
+fi

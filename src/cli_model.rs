@@ -111,6 +111,7 @@ pub struct EvalArgs {
     pub split: String,
     pub output: PathBuf,
     pub table: String,
+    pub transfer: Option<PathBuf>,
     pub repeats: usize,
     pub threads: usize,
 }
@@ -127,6 +128,10 @@ pub fn eval(a: &EvalArgs) -> Result<()> {
     };
     let mut text = text_encoder(a.threads)?;
     let set = EvalSet::load(&a.data, &a.split, &mut text)?;
+    let aug = match &a.transfer {
+        Some(dir) => Some(EvalSet::load(dir, "all", &mut text)?),
+        None => None,
+    };
     let mut evaluator = Evaluator::load(&evaluator_dir, a.threads)?;
     let mut space = Some(EvaluatorSpace::new(&mut evaluator, &mut text, &set)?);
     let opts = EvalOptions {
@@ -139,9 +144,11 @@ pub fn eval(a: &EvalArgs) -> Result<()> {
     for dir in &models {
         let mut model = Tokenizer::load(dir, a.threads)?;
         let advance = |n: usize| bar.advance(n as u64);
-        entries.push(uvu::eval::model_metrics(
-            &mut model, &set, &mut space, &opts, &advance,
-        )?);
+        let mut entry = uvu::eval::model_metrics(&mut model, &set, &mut space, &opts, &advance)?;
+        if let Some(aug) = &aug {
+            entry["transfer"] = uvu::eval::transfer_metrics(&mut model, &set, aug)?;
+        }
+        entries.push(entry);
     }
     bar.0.finish_and_clear();
     let metrics = json!({
@@ -152,6 +159,20 @@ pub fn eval(a: &EvalArgs) -> Result<()> {
     });
     write_json(&metrics, &a.output)?;
     print!("{}", uvu::eval::table(&metrics, &a.table));
+    if aug.is_some() {
+        for m in metrics["models"].as_array().into_iter().flatten() {
+            let t = &m["transfer"];
+            println!(
+                "transfer {}: {} pairs, MPJPE on shared joints {} (+-{}), token-distance Pearson r {} ({} pairs)",
+                m["id"].as_str().unwrap_or("?"),
+                t["pairs"],
+                t["mpjpe_shared"],
+                t["ci95"]["mpjpe_shared"],
+                t["distance_pearson_r"],
+                t["distance_pairs"]
+            );
+        }
+    }
     Ok(())
 }
 

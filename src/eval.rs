@@ -52,6 +52,9 @@ pub struct EvalClip {
     pub skeleton: usize,
     pub theta: Theta,
     pub texts: Vec<String>,
+    /// `uvu augment`'s source clip id and augmentation JSON (null in builds).
+    pub augmented_from: Option<String>,
+    pub augmentation: Option<String>,
 }
 
 /// The clips of a split and their skeletons (with the models' inputs).
@@ -124,6 +127,8 @@ impl EvalSet {
                     subset: row.subset,
                     skeleton,
                     texts: row.texts,
+                    augmented_from: row.augmented_from,
+                    augmentation: row.augmentation,
                 });
             }
         }
@@ -559,4 +564,173 @@ pub fn check(baseline: &Value, against: &Value, tolerance: f64) -> Vec<String> {
         }
     }
     out
+}
+
+/// The fraction of positions at which two code sequences of one shape differ.
+fn code_distance(a: &Codes, b: &Codes) -> f64 {
+    let differ = a
+        .values
+        .iter()
+        .zip(&b.values)
+        .filter(|(x, y)| x != y)
+        .count();
+    differ as f64 / a.values.len().max(1) as f64
+}
+
+fn pearson(x: &[f64], y: &[f64]) -> Option<f64> {
+    let n = x.len() as f64;
+    let (mx, my) = (x.iter().sum::<f64>() / n, y.iter().sum::<f64>() / n);
+    let (mut sxy, mut sxx, mut syy) = (0.0, 0.0, 0.0);
+    for (a, b) in x.iter().zip(y) {
+        sxy += (a - mx) * (b - my);
+        sxx += (a - mx).powi(2);
+        syy += (b - my).powi(2);
+    }
+    (x.len() >= 3 && sxx > 0.0 && syy > 0.0).then(|| sxy / (sxx * syy).sqrt())
+}
+
+/// The transfer benchmark (beyond the paper): every topology variant of `aug` (from `uvu
+/// augment --topology`) whose source clip is in `set` is the exact ground truth of that
+/// clip's motion on the perturbed skeleton. Each source clip is encoded on its skeleton and
+/// decoded onto the variant's; `mpjpe_shared` is the mean position error over frames and
+/// the joints the two skeletons share (`source_joints` not null), diameter units, with
+/// its 95% half-width over pairs. `distance_pearson_r`: the Pearson correlation, over
+/// pairs of clips with codes of one length, between the fraction of differing codes of
+/// the two source clips and that of the two transferred clips re-encoded on their
+/// perturbed skeletons (how well transfer keeps the token-space geometry).
+pub fn transfer_metrics(
+    model: &mut Tokenizer,
+    set: &EvalSet,
+    aug: &EvalSet,
+) -> Result<Value, EvalError> {
+    let by_id: HashMap<&str, usize> = set
+        .clips
+        .iter()
+        .enumerate()
+        .map(|(i, c)| (c.id.as_str(), i))
+        .collect();
+    let r = model.downsample();
+    let mut errors = Vec::new();
+    let mut pairs = Vec::new();
+    let mut skipped = 0;
+    for v in &aug.clips {
+        let Some(&src) = v.augmented_from.as_deref().and_then(|id| by_id.get(id)) else {
+            continue;
+        };
+        let meta: Value = v
+            .augmentation
+            .as_deref()
+            .and_then(|a| serde_json::from_str(a).ok())
+            .unwrap_or(Value::Null);
+        if meta["kind"] != "topology" {
+            continue;
+        }
+        let source = &set.clips[src];
+        let (s_in, t_in) = (&set.inputs[source.skeleton], &aug.inputs[v.skeleton]);
+        if model
+            .check_joints(s_in.joints().max(t_in.joints()))
+            .is_err()
+        {
+            skipped += 1;
+            continue;
+        }
+        let shared: Vec<usize> = meta["source_joints"]
+            .as_array()
+            .map(|a| (0..a.len()).filter(|&j| !a[j].is_null()).collect())
+            .unwrap_or_default();
+        let codes = model
+            .encode(&[&pad_frames(&source.theta, r)], s_in)?
+            .remove(0);
+        let mut values = model.decode(&[&codes], t_in)?.remove(0);
+        values.truncate(v.theta.frames * v.theta.joints * 9);
+        let pred = Theta {
+            values,
+            ..v.theta.clone()
+        };
+        let sk = &aug.skeletons[v.skeleton];
+        let parents: Vec<Option<usize>> = sk
+            .parents
+            .iter()
+            .map(|&p| usize::try_from(p).ok())
+            .collect();
+        let offsets: Vec<DVec3> = sk
+            .offsets
+            .chunks_exact(3)
+            .map(|o| DVec3::new(o[0].into(), o[1].into(), o[2].into()))
+            .collect();
+        let start = v.theta.start_position;
+        let a = metrics::positions(&parents, &offsets, &v.theta, start, true);
+        let b = metrics::positions(&parents, &offsets, &pred, start, true);
+        let j = v.theta.joints;
+        let (mut sum, mut count) = (0.0, 0usize);
+        for t in 0..v.theta.frames {
+            for &k in &shared {
+                sum += a[t * j + k].distance(b[t * j + k]);
+                count += 1;
+            }
+        }
+        errors.push(sum / count.max(1) as f64);
+        let again = model.encode(&[&pad_frames(&pred, r)], t_in)?.remove(0);
+        pairs.push((codes, again));
+    }
+    let (mean, half) = if errors.is_empty() {
+        (f64::NAN, 0.0)
+    } else {
+        mean_ci95(&errors)
+    };
+    let (mut before, mut after) = (Vec::new(), Vec::new());
+    for i in 0..pairs.len() {
+        for k in i + 1..pairs.len() {
+            let (a, b) = (&pairs[i], &pairs[k]);
+            if a.0.values.len() == b.0.values.len() && a.1.values.len() == b.1.values.len() {
+                before.push(code_distance(&a.0, &b.0));
+                after.push(code_distance(&a.1, &b.1));
+            }
+        }
+    }
+    Ok(json!({
+        "pairs": errors.len(),
+        "skipped": skipped,
+        "mpjpe_shared": (!errors.is_empty()).then_some(mean),
+        "ci95": {"mpjpe_shared": half},
+        "distance_pearson_r": pearson(&before, &after),
+        "distance_pairs": before.len(),
+    }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pearson_of_lines_and_constants() {
+        let x = [1.0, 2.0, 3.0, 4.0];
+        let r = pearson(&x, &[3.0, 5.0, 7.0, 9.0]).unwrap();
+        assert!((r - 1.0).abs() < 1e-12);
+        let r = pearson(&x, &[1.0, 0.0, -1.0, -2.0]).unwrap();
+        assert!((r + 1.0).abs() < 1e-12);
+        assert_eq!(pearson(&x, &[2.0; 4]), None);
+        assert_eq!(pearson(&x[..2], &x[..2]), None);
+    }
+
+    #[test]
+    fn check_goes_by_each_metrics_direction() {
+        let base = json!({"models": [{"id": "m", "subsets": {"h": {
+            "mpjpe": 1.0, "fid": 2.0, "r_precision": [0.5, 0.6, 0.7], "diversity": 3.0}}}]});
+        let same = check(&base, &base, 0.02);
+        assert!(same.is_empty(), "{same:?}");
+        let mut worse = base.clone();
+        worse["models"][0]["subsets"]["h"]["mpjpe"] = json!(1.03);
+        worse["models"][0]["subsets"]["h"]["r_precision"] = json!([0.48, 0.6, 0.7]);
+        worse["models"][0]["subsets"]["h"]["diversity"] = json!(0.1);
+        let found = check(&base, &worse, 0.02);
+        assert_eq!(found.len(), 2, "{found:?}");
+        assert!(found[0].contains("h mpjpe") && found[1].contains("r_precision@1"));
+        let mut better = base.clone();
+        better["models"][0]["subsets"]["h"]["mpjpe"] = json!(0.5);
+        better["models"][0]["subsets"]["h"]["fid"] = json!(1.0);
+        assert!(check(&base, &better, 0.02).is_empty());
+        let gone = json!({"models": []});
+        assert_eq!(check(&base, &gone, 0.02), ["m: missing"]);
+    }
 }

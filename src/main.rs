@@ -253,6 +253,11 @@ enum Command {
         /// The table printed: md or csv.
         #[arg(long, default_value = "md", value_parser = ["md", "csv"])]
         table: String,
+        /// A dataset from `uvu augment --topology K` of --data: also run the transfer
+        /// benchmark (each clip decoded onto its perturbed skeletons, MPJPE on the shared
+        /// joints against the exact ground truth, and the token-distance correlation).
+        #[arg(long, value_name = "DIR")]
+        transfer: Option<PathBuf>,
         /// Repeats of the shuffled text metrics and diversity.
         #[arg(long, default_value_t = 20)]
         repeats: usize,
@@ -400,6 +405,7 @@ fn run(cli: Cli) -> Result<()> {
             split,
             output,
             table,
+            transfer,
             repeats,
             check,
             against,
@@ -414,6 +420,7 @@ fn run(cli: Cli) -> Result<()> {
                 split,
                 output: output.context("-o is required")?,
                 table,
+                transfer,
                 repeats,
                 threads,
             }),

@@ -333,3 +333,55 @@ fn bad_models_and_codes_are_clear_errors() {
         "{err}"
     );
 }
+
+#[test]
+fn eval_transfer_scores_every_topology_variant() {
+    let dir = tempfile::tempdir().unwrap();
+    let ds = samples_dataset(dir.path());
+    let aug = dir.path().join("aug");
+    uvu(&[
+        "augment",
+        "--data",
+        s(&ds),
+        "--out",
+        s(&aug),
+        "--topology",
+        "2",
+    ]);
+    let metrics = dir.path().join("metrics.json");
+    uvu(&[
+        "eval",
+        "--data",
+        s(&ds),
+        "--split",
+        "all",
+        "--model",
+        s(&model("nec-rvq6")),
+        "--transfer",
+        s(&aug),
+        "-o",
+        s(&metrics),
+        "--repeats",
+        "1",
+    ]);
+    let m = json_of(&metrics);
+    let t = &m["models"][0]["transfer"];
+    let clips = common::motions(&ds).len();
+    let variants = common::motions(&aug)
+        .iter()
+        .filter(|c| {
+            c.augmentation
+                .as_deref()
+                .is_some_and(|a| a.contains("topology"))
+        })
+        .count();
+    assert!(variants >= clips, "{variants} variants of {clips} clips");
+    assert_eq!(t["pairs"], variants, "{t}");
+    let e = t["mpjpe_shared"].as_f64().unwrap();
+    assert!(e.is_finite() && e > 0.0, "{t}");
+    let r = &t["distance_pearson_r"];
+    assert!(
+        r.is_null() || r.as_f64().unwrap().abs() <= 1.0 + 1e-12,
+        "{t}"
+    );
+}

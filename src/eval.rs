@@ -362,6 +362,9 @@ fn text_null(entry: &mut Value, note: &str) {
     entry["note"] = json!(note);
 }
 
+/// A motion metric's key and how to read it.
+type Metric = (&'static str, fn(&MotionErrors) -> f64);
+
 fn motion_entry(entry: &mut Value, errors: &[MotionErrors]) {
     let total: usize = errors.iter().map(|e| e.count).sum();
     let weighted = |f: fn(&MotionErrors) -> f64| {
@@ -371,7 +374,7 @@ fn motion_entry(entry: &mut Value, errors: &[MotionErrors]) {
         let v: Vec<f64> = errors.iter().map(f).collect();
         mean_ci95(&v).1
     };
-    let metric: [(&str, fn(&MotionErrors) -> f64); 3] = [
+    let metric: [Metric; 3] = [
         ("mpjpe", |e| e.mpjpe),
         ("mpjpe_nt", |e| e.mpjpe_nt),
         ("geodist_deg", |e| e.geodist_deg),

@@ -111,7 +111,8 @@ impl CodesFile {
                 "every step needs the same number (R >= 1) of codes".into()
             ));
         }
-        if file.codes.len() * file.downsample < file.frames || !(file.fps > 0.0) {
+        if file.codes.len() * file.downsample < file.frames || file.fps.is_nan() || file.fps <= 0.0
+        {
             return Err(bad(format!(
                 "{} steps of {} frames cannot hold {} frames at {} fps",
                 file.codes.len(),

@@ -196,29 +196,38 @@ pub fn pad_frames(theta: &Theta, r: usize) -> Theta {
 }
 
 /// The inputs named `name_embeddings`, `parents`, `offsets` for a batch of `b` clips of
-/// one skeleton.
-fn skeleton_tensors(
-    s: &SkeletonInput,
+/// one skeleton: the skeleton repeated, and the batch and joint counts.
+struct SkeletonTensors {
+    emb: Vec<f32>,
+    parents: Vec<i64>,
+    offsets: Vec<f32>,
     b: usize,
-) -> (
-    Vec<f32>,
-    Vec<i64>,
-    Vec<f32>,
-    [usize; 3],
-    [usize; 2],
-    [usize; 3],
-) {
-    let j = s.joints();
-    let repeat = |v: &[f32]| -> Vec<f32> { (0..b).flat_map(|_| v.iter().copied()).collect() };
-    let parents = (0..b).flat_map(|_| s.parents.iter().copied()).collect();
-    (
-        repeat(&s.name_embeddings),
-        parents,
-        repeat(&s.offsets),
-        [b, j, super::text::DIM],
-        [b, j],
-        [b, j, 3],
-    )
+    j: usize,
+}
+
+impl SkeletonTensors {
+    fn new(s: &SkeletonInput, b: usize) -> SkeletonTensors {
+        let repeat = |v: &[f32]| -> Vec<f32> { (0..b).flat_map(|_| v.iter().copied()).collect() };
+        SkeletonTensors {
+            emb: repeat(&s.name_embeddings),
+            parents: (0..b).flat_map(|_| s.parents.iter().copied()).collect(),
+            offsets: repeat(&s.offsets),
+            b,
+            j: s.joints(),
+        }
+    }
+
+    fn emb(&self) -> Result<TensorRef<'_, f32>, ort::Error> {
+        TensorRef::from_array_view(([self.b, self.j, super::text::DIM], &self.emb[..]))
+    }
+
+    fn parents(&self) -> Result<TensorRef<'_, i64>, ort::Error> {
+        TensorRef::from_array_view(([self.b, self.j], &self.parents[..]))
+    }
+
+    fn offsets(&self) -> Result<TensorRef<'_, f32>, ort::Error> {
+        TensorRef::from_array_view(([self.b, self.j, 3], &self.offsets[..]))
+    }
 }
 
 fn ort_err(info: &ModelInfo) -> impl Fn(ort::Error) -> ModelError + '_ {
@@ -295,12 +304,12 @@ impl Tokenizer {
         let outputs = if self.zeropad() {
             self.encoder.run(ort::inputs!["theta" => theta_in])
         } else {
-            let (emb, parents, offsets, se, sp, so) = skeleton_tensors(skeleton, b);
+            let sk = SkeletonTensors::new(skeleton, b);
             self.encoder.run(ort::inputs![
                 "theta" => theta_in,
-                "name_embeddings" => TensorRef::from_array_view((se, &emb[..])).map_err(&err)?,
-                "parents" => TensorRef::from_array_view((sp, &parents[..])).map_err(&err)?,
-                "offsets" => TensorRef::from_array_view((so, &offsets[..])).map_err(&err)?,
+                "name_embeddings" => sk.emb().map_err(&err)?,
+                "parents" => sk.parents().map_err(&err)?,
+                "offsets" => sk.offsets().map_err(&err)?,
             ])
         }
         .map_err(&err)?;
@@ -355,17 +364,17 @@ impl Tokenizer {
             .collect();
         let err = ort_err(&self.info);
         let codes_in = TensorRef::from_array_view(([b, steps, depth], &flat[..])).map_err(&err)?;
-        let (emb, parents, offsets, se, sp, so) = skeleton_tensors(skeleton, b);
-        let parents_in = TensorRef::from_array_view((sp, &parents[..])).map_err(&err)?;
+        let sk = SkeletonTensors::new(skeleton, b);
+        let parents_in = sk.parents().map_err(&err)?;
         let outputs = if self.zeropad() {
             self.decoder
                 .run(ort::inputs!["codes" => codes_in, "parents" => parents_in])
         } else {
             self.decoder.run(ort::inputs![
                 "codes" => codes_in,
-                "name_embeddings" => TensorRef::from_array_view((se, &emb[..])).map_err(&err)?,
+                "name_embeddings" => sk.emb().map_err(&err)?,
                 "parents" => parents_in,
-                "offsets" => TensorRef::from_array_view((so, &offsets[..])).map_err(&err)?,
+                "offsets" => sk.offsets().map_err(&err)?,
             ])
         }
         .map_err(&err)?;
@@ -419,14 +428,14 @@ impl Evaluator {
                 .err("a batch needs clips of one length on one skeleton".into()));
         }
         let err = ort_err(&self.info);
-        let (emb, parents, offsets, se, sp, so) = skeleton_tensors(skeleton, b);
+        let sk = SkeletonTensors::new(skeleton, b);
         let outputs = self
             .motion
             .run(ort::inputs![
                 "theta" => TensorRef::from_array_view(([b, frames, j, 9], &theta[..])).map_err(&err)?,
-                "name_embeddings" => TensorRef::from_array_view((se, &emb[..])).map_err(&err)?,
-                "parents" => TensorRef::from_array_view((sp, &parents[..])).map_err(&err)?,
-                "offsets" => TensorRef::from_array_view((so, &offsets[..])).map_err(&err)?,
+                "name_embeddings" => sk.emb().map_err(&err)?,
+                "parents" => sk.parents().map_err(&err)?,
+                "offsets" => sk.offsets().map_err(&err)?,
             ])
             .map_err(&err)?;
         rows(&self.info, &outputs, b)

@@ -250,7 +250,15 @@ fn eval_writes_metrics_json_and_check_catches_a_regression() {
         "--repeats",
         "3",
     ]);
-    assert_eq!(json_of(&again)["models"], m["models"]);
+    let untimed = |v: &Value| -> Vec<Value> {
+        let mut models = v["models"].as_array().unwrap().clone();
+        for m in &mut models {
+            assert!(m["timing"]["frames_per_second"].as_f64().unwrap() > 0.0);
+            m.as_object_mut().unwrap().remove("timing");
+        }
+        models
+    };
+    assert_eq!(untimed(&json_of(&again)), untimed(&m));
     uvu(&["eval", "--check", s(&metrics), "--against", s(&again)]);
     // A baseline 10% better on one MPJPE makes --check fail and name it.
     let mut better = m.clone();

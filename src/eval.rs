@@ -22,6 +22,7 @@ use crate::build::BuildError;
 use crate::dataset::motion_shards;
 use crate::features::Theta;
 use crate::metrics::{self, Matrix, MotionErrors, Rng, mean_ci95};
+use crate::model::text::DIM;
 use crate::model::tokenizer::pad_frames;
 use crate::model::{Codes, Evaluator, ModelError, SkeletonInput, TextEncoder, Tokenizer};
 use crate::shards::{self, SkeletonRow};
@@ -74,7 +75,7 @@ pub fn skeleton_input(s: &SkeletonRow, embed: &HashMap<String, Vec<f32>>) -> Ske
         name_embeddings: s
             .canonical_names
             .iter()
-            .flat_map(|n| embed[n].iter().copied())
+            .flat_map(|n| embed.get(n).into_iter().flatten().copied())
             .collect(),
     }
 }
@@ -139,11 +140,22 @@ impl EvalSet {
             )));
         }
         clips.sort_by(|a, b| a.id.cmp(&b.id));
-        let names = skeletons.iter().flat_map(|s| s.canonical_names.clone());
+        // The build's name embeddings where it wrote them, else the text encoder's now.
+        let has = |s: &SkeletonRow| s.name_embeddings.len() == s.canonical_names.len() * DIM;
+        let names = skeletons
+            .iter()
+            .filter(|s| !has(s))
+            .flat_map(|s| s.canonical_names.clone());
         let embed = embed_all(text, names)?;
         let inputs = skeletons
             .iter()
-            .map(|s| skeleton_input(s, &embed))
+            .map(|s| {
+                let mut input = skeleton_input(s, &embed);
+                if has(s) {
+                    input.name_embeddings.clone_from(&s.name_embeddings);
+                }
+                input
+            })
             .collect();
         Ok(EvalSet {
             clips,

@@ -471,6 +471,9 @@ impl Progress for Bar {
 }
 
 fn print_summary(summary: &build::Summary, json: bool) -> Result<()> {
+    for w in &summary.warnings {
+        eprintln!("warning: {w}");
+    }
     if json {
         println!("{}", serde_json::to_string(summary)?);
         return Ok(());

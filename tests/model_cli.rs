@@ -393,3 +393,30 @@ fn eval_transfer_scores_every_topology_variant() {
         "{t}"
     );
 }
+
+#[test]
+fn build_writes_the_name_embeddings_of_the_canonical_names() {
+    let dir = tempfile::tempdir().unwrap();
+    let ds = samples_dataset(dir.path());
+    let manifest = json_of(&ds.join("manifest.json"));
+    assert_eq!(manifest["schema_version"], 2);
+    let mut text = TextEncoder::load(&text::default_dir(), 1).unwrap();
+    let skeletons = common::skeletons(&ds);
+    assert!(!skeletons.is_empty());
+    for s in skeletons.values() {
+        let names: Vec<&str> = s.canonical_names.iter().map(String::as_str).collect();
+        let want: Vec<f32> = text.encode(&names).unwrap().concat();
+        assert_eq!(
+            s.name_embeddings.len(),
+            names.len() * text::DIM,
+            "{}",
+            s.skeleton
+        );
+        let worst = want
+            .iter()
+            .zip(&s.name_embeddings)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f32::max);
+        assert!(worst < 1e-5, "{}: {worst}", s.skeleton);
+    }
+}

@@ -308,7 +308,8 @@ pub fn augment(
     rejects.sort();
     summary.rejects = rejects.len();
     summary.skeletons = new_skeletons.len();
-    let new_skeletons: Vec<SkeletonRow> = new_skeletons.into_values().collect();
+    let mut new_skeletons: Vec<SkeletonRow> = new_skeletons.into_values().collect();
+    crate::build::embed_names_or_warn(&mut new_skeletons, &mut summary);
     shards::write_skeletons(&out.join("skeletons.parquet"), &new_skeletons)?;
     shards::write_rejects(&out.join("rejects.parquet"), &rejects)?;
     let manifest = json!({

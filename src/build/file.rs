@@ -242,6 +242,7 @@ pub fn skeleton_row(clip: &Clip, subset: &str, species: &str) -> SkeletonRow {
             .iter()
             .flat_map(|e| e.offset.to_array().map(|v| v as f32))
             .collect(),
+        name_embeddings: Vec::new(),
     }
 }
 

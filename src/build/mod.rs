@@ -93,6 +93,39 @@ pub struct Summary {
     pub rejects_by_reason: BTreeMap<String, BTreeMap<String, usize>>,
     /// Raw names the name rules could not map, with their counts over clips' skeletons.
     pub unmapped_names: BTreeMap<String, usize>,
+    /// What the build could not do but did not stop for (no text encoder for the name
+    /// embeddings).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<String>,
+}
+
+/// Fills every row's `name_embeddings` with the MiniLM embeddings of its canonical names
+/// (models/text-encoder through ONNX Runtime, as `train/` computes them). Without the
+/// text encoder the rows keep none, and the error says how to get it.
+pub fn embed_names(rows: &mut [SkeletonRow]) -> Result<(), crate::model::ModelError> {
+    if rows.is_empty() {
+        return Ok(());
+    }
+    let mut text = crate::model::TextEncoder::load(&crate::model::text::default_dir(), 1)?;
+    let names = rows.iter().flat_map(|r| r.canonical_names.clone());
+    let table = crate::eval::embed_all(&mut text, names)?;
+    for r in rows {
+        r.name_embeddings = r
+            .canonical_names
+            .iter()
+            .flat_map(|n| table[n].iter().copied())
+            .collect();
+    }
+    Ok(())
+}
+
+/// [`embed_names`], its failure as a warning in `summary`.
+pub(crate) fn embed_names_or_warn(rows: &mut [SkeletonRow], summary: &mut Summary) {
+    if let Err(e) = embed_names(rows) {
+        summary
+            .warnings
+            .push(format!("skeletons.parquet has no name_embeddings: {e}"));
+    }
 }
 
 impl Summary {
@@ -470,7 +503,8 @@ pub fn merge(data: &[PathBuf], out: &Path) -> Result<Summary, BuildError> {
     rejects.sort();
     summary.count_rejects(&rejects);
     summary.skeletons = skeletons.len();
-    let skeletons: Vec<SkeletonRow> = skeletons.into_values().collect();
+    let mut skeletons: Vec<SkeletonRow> = skeletons.into_values().collect();
+    embed_names_or_warn(&mut skeletons, &mut summary);
     shards::write_skeletons(&out.join("skeletons.parquet"), &skeletons)?;
     shards::write_rejects(&out.join("rejects.parquet"), &rejects)?;
     let manifest = serde_json::json!({

@@ -17,8 +17,9 @@ pub use rows::{
     write_rejects, write_skeletons,
 };
 
-/// The version of the shard schemas; bumped when a column is renamed, retyped or dropped.
-pub const SCHEMA_VERSION: u32 = 1;
+/// The version of the shard schemas; bumped when a column is renamed, retyped or dropped,
+/// or one the models read is added (2: skeletons' `name_embeddings`).
+pub const SCHEMA_VERSION: u32 = 2;
 
 /// A shard that cannot be written or read.
 #[derive(Debug, Error)]

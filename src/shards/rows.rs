@@ -56,6 +56,9 @@ pub struct SkeletonRow {
     /// The joint each End Site hangs from, and its offsets (`E x 3`, flattened).
     pub end_site_parents: Vec<i32>,
     pub end_site_offsets: Vec<f32>,
+    /// `J x 384`, flattened: the MiniLM embeddings (models/text-encoder) of the canonical
+    /// names; empty where the build had no text encoder (and in shards written before).
+    pub name_embeddings: Vec<f32>,
 }
 
 /// An input that did not become a clip: a row of `rejects.parquet`.
@@ -208,6 +211,11 @@ pub fn write_skeletons(path: &Path, rows: &[SkeletonRow]) -> Result<(), ShardErr
                 "end_site_offsets",
                 n,
                 rows.iter().map(|r| r.end_site_offsets.as_slice()),
+            ),
+            f32_lists(
+                "name_embeddings",
+                n,
+                rows.iter().map(|r| r.name_embeddings.as_slice()),
             ),
         ],
     )?;
@@ -414,6 +422,11 @@ pub fn read_skeletons(path: &Path) -> Result<Vec<SkeletonRow>, ShardError> {
         r.i32_lists("end_site_parents")?,
         r.f32_lists("end_site_offsets")?,
     );
+    let embeddings = if r.df.column("name_embeddings").is_ok() {
+        r.f32_lists("name_embeddings")?
+    } else {
+        vec![Vec::new(); skeleton.len()]
+    };
     Ok((0..skeleton.len())
         .map(|i| SkeletonRow {
             skeleton: skeleton[i].clone(),
@@ -427,6 +440,7 @@ pub fn read_skeletons(path: &Path) -> Result<Vec<SkeletonRow>, ShardError> {
             rotation_orders: orders[i].clone(),
             end_site_parents: es_parents[i].clone(),
             end_site_offsets: es_offsets[i].clone(),
+            name_embeddings: embeddings[i].clone(),
         })
         .collect())
 }

@@ -68,7 +68,7 @@ pub struct CaptionRules {
     /// Bandai and Labrador file-name captions.
     #[serde(default)]
     pub file_names: bool,
-    /// The CMU trial index CSV, relative to `--input`.
+    /// The CMU trial index CSV, relative to `--input` or a folder above it.
     #[serde(default)]
     pub cmu_index: Option<String>,
 }

@@ -35,9 +35,18 @@ impl Captions {
             ..Captions::default()
         };
         if let Some(rel) = &rules.cmu_index {
-            let path = input.join(rel);
+            // Relative to --input, or to a folder above it (a build of a sub-folder of the
+            // corpus with the corpus' pipeline).
+            let path = input
+                .ancestors()
+                .map(|a| a.join(rel))
+                .find(|p| p.is_file())
+                .unwrap_or_else(|| input.join(rel));
             let bytes = std::fs::read(&path).map_err(|e| {
-                BuildError::Invalid(format!("{}: {e} ([captions] cmu_index)", path.display()))
+                BuildError::Invalid(format!(
+                    "{}: {e} ([captions] cmu_index, relative to --input or a folder above it)",
+                    path.display()
+                ))
             })?;
             out.sha256 = sha256_hex(&bytes);
             out.cmu = read_cmu_index(

@@ -151,8 +151,12 @@ pub fn eval(a: &EvalArgs) -> Result<()> {
         entries.push(entry);
     }
     bar.0.finish_and_clear();
+    let truth = space
+        .as_ref()
+        .map(|s| uvu::eval::ground_truth_metrics(&set, s, &opts));
     let metrics = json!({
         "models": entries,
+        "ground_truth": truth,
         "data": a.data.display().to_string(),
         "split": a.split,
         "evaluator": space.as_ref().map(|s| s.evaluator.info.name.clone()),

@@ -164,6 +164,16 @@ impl EvalSet {
         })
     }
 
+    /// Each subset's name and clip indices, by name.
+    #[must_use]
+    pub fn subsets(&self) -> BTreeMap<&str, Vec<usize>> {
+        let mut out: BTreeMap<&str, Vec<usize>> = BTreeMap::new();
+        for (i, c) in self.clips.iter().enumerate() {
+            out.entry(c.subset.as_str()).or_default().push(i);
+        }
+        out
+    }
+
     /// Groups of clip indices that share a skeleton and a length, at most `BATCH` each.
     fn batches(&self, frames: impl Fn(&EvalClip) -> usize) -> Vec<Vec<usize>> {
         let mut groups: BTreeMap<(usize, usize), Vec<usize>> = BTreeMap::new();
@@ -309,13 +319,7 @@ pub fn model_metrics(
         None => None,
     };
     let mut subsets = serde_json::Map::new();
-    let mut names: Vec<&str> = set.clips.iter().map(|c| c.subset.as_str()).collect();
-    names.sort_unstable();
-    names.dedup();
-    for subset in names {
-        let members: Vec<usize> = (0..set.clips.len())
-            .filter(|&i| set.clips[i].subset == subset)
-            .collect();
+    for (subset, members) in set.subsets() {
         let frames: usize = members.iter().map(|&i| set.clips[i].theta.frames).sum();
         let mut entry = json!({"clips": members.len(), "frames": frames});
         if let Some(&bad) = members.iter().find(|&&i| recon[i].is_none()) {
@@ -356,6 +360,20 @@ pub fn model_metrics(
         "timing": {"frames": frames, "encode_decode_seconds": seconds,
             "frames_per_second": frames as f64 / seconds.max(1e-9)},
     }))
+}
+
+/// The evaluator's figures on the true clips themselves (the "real motion" row of the
+/// text-to-motion tables: R-Precision and matching score of the data, its diversity; FID
+/// 0 by construction), per subset: how far the evaluator can be trusted.
+#[must_use]
+pub fn ground_truth_metrics(set: &EvalSet, space: &EvaluatorSpace, opts: &EvalOptions) -> Value {
+    let mut subsets = serde_json::Map::new();
+    for (subset, members) in set.subsets() {
+        let mut entry = json!({"clips": members.len(), "ci95": {}});
+        embedding_entry(&mut entry, &members, space, &space.real, opts);
+        subsets.insert(subset.to_string(), entry);
+    }
+    json!({"subsets": subsets})
 }
 
 fn null_metrics(entry: &mut Value, note: &str) {
@@ -496,7 +514,9 @@ pub fn table(metrics: &Value, format: &str) -> String {
         v.as_f64()
             .map_or("-".to_string(), |x| format!("{x:.digits$}"))
     };
-    for m in &models {
+    let truth = json!({"id": "ground truth", "subsets": metrics["ground_truth"]["subsets"]});
+    let rows = metrics["ground_truth"].is_object().then_some(&truth);
+    for m in rows.into_iter().chain(&models) {
         let mut row = vec![m["id"].as_str().unwrap_or("?").to_string()];
         for s in &subsets {
             let e = &m["subsets"][s];

@@ -46,7 +46,7 @@ fn distance(a: &[f64], b: &[f64]) -> f64 {
 /// Fréchet distance between Gaussians fitted to two sets of embeddings (rows):
 /// `|mu_r - mu_g|^2 + Tr(S_r + S_g - 2 (S_r S_g)^1/2)`, where
 /// `Tr (S_r S_g)^1/2 = Tr (S_r^1/2 S_g S_r^1/2)^1/2`, both square roots by a symmetric
-/// eigendecomposition.
+/// eigendecomposition (clamped at 0 against rounding).
 #[must_use]
 pub fn fid(real: &Matrix, generated: &Matrix) -> f64 {
     let (mr, mg) = (mean(real), mean(generated));
@@ -54,7 +54,8 @@ pub fn fid(real: &Matrix, generated: &Matrix) -> f64 {
     let root = sqrt_psd(&sr);
     let cross = sqrt_psd(&root.mul(&sg).mul(&root)).trace();
     let d2: f64 = mr.iter().zip(&mg).map(|(a, b)| (a - b).powi(2)).sum();
-    d2 + sr.trace() + sg.trace() - 2.0 * cross
+    // Non-negative in exact arithmetic; rounding can leave -1e-16 for equal sets.
+    (d2 + sr.trace() + sg.trace() - 2.0 * cross).max(0.0)
 }
 
 /// R-Precision and matching score of one shuffled pass.

@@ -322,6 +322,24 @@ fn info_lists_the_takes_and_refuses_ascii_fbx() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("no animation"));
 }
 
+/// `uvu build --source SOURCE` with pipelines/SOURCE.toml; its JSON summary.
+fn build(source: &str, input: &Path, out: &Path) -> serde_json::Value {
+    let pipeline = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("pipelines/{source}.toml"));
+    let st = common::uvu(&[
+        "build",
+        "--source",
+        source,
+        "--json",
+        "--pipeline",
+        pipeline.to_str().unwrap(),
+        "--input",
+        input.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    serde_json::from_slice(&st.stdout).unwrap()
+}
+
 #[test]
 fn build_objaverse_accounts_for_every_scene_file() {
     let Some(data) = common::data_dir() else {
@@ -329,20 +347,7 @@ fn build_objaverse_accounts_for_every_scene_file() {
     };
     let input = data.join("raw");
     let out = tempfile::tempdir().unwrap();
-    let st = uvu()
-        .args(["build", "--source", "objaverse", "--json", "--pipeline"])
-        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/objaverse.toml"))
-        .arg("--input")
-        .arg(&input)
-        .arg("--out")
-        .arg(out.path())
-        .output()
-        .unwrap();
-    assert!(
-        st.status.success(),
-        "{}",
-        String::from_utf8_lossy(&st.stderr)
-    );
+    build("objaverse", &input, out.path());
     let motions: Vec<_> = std::fs::read_dir(out.path())
         .unwrap()
         .map(|e| e.unwrap().path())
@@ -403,21 +408,7 @@ fn build_truebones_takes_the_species_from_the_folder() {
         std::fs::copy(from, to).unwrap();
     }
     let out = tempfile::tempdir().unwrap();
-    let st = uvu()
-        .args(["build", "--source", "truebones", "--json", "--pipeline"])
-        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/truebones.toml"))
-        .arg("--input")
-        .arg(input.path())
-        .arg("--out")
-        .arg(out.path())
-        .output()
-        .unwrap();
-    assert!(
-        st.status.success(),
-        "{}",
-        String::from_utf8_lossy(&st.stderr)
-    );
-    let summary: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
+    let summary = build("truebones", input.path(), out.path());
     assert_eq!(summary["inputs"], 2, "the .txt is not an input: {summary}");
     let motions = common::motions(out.path());
     let species = |prefix: &str| -> Vec<(String, String)> {

@@ -195,26 +195,32 @@ fn samples_dataset(dir: &Path) -> PathBuf {
     ds
 }
 
+/// `uvu eval` of both shipped tokenizers on every clip of `ds`, 3 repeats.
+fn eval_both(ds: &Path, out: &Path) -> std::process::Output {
+    let (nec, zeropad) = (model("nec-rvq6"), model("zeropad-rvq6"));
+    uvu(&[
+        "eval",
+        "--data",
+        s(ds),
+        "--split",
+        "all",
+        "--model",
+        s(&nec),
+        "--model",
+        s(&zeropad),
+        "-o",
+        s(out),
+        "--repeats",
+        "3",
+    ])
+}
+
 #[test]
 fn eval_writes_metrics_json_and_check_catches_a_regression() {
     let dir = tempfile::tempdir().unwrap();
     let ds = samples_dataset(dir.path());
     let metrics = dir.path().join("metrics.json");
-    let out = uvu(&[
-        "eval",
-        "--data",
-        s(&ds),
-        "--split",
-        "all",
-        "--model",
-        s(&model("nec-rvq6")),
-        "--model",
-        s(&model("zeropad-rvq6")),
-        "-o",
-        s(&metrics),
-        "--repeats",
-        "3",
-    ]);
+    let out = eval_both(&ds, &metrics);
     let table = String::from_utf8(out.stdout).unwrap();
     assert!(table.starts_with("| model |"), "{table}");
     assert!(table.contains("| nec-rvq6 |") && table.contains("| zeropad-rvq6 |"));
@@ -235,21 +241,7 @@ fn eval_writes_metrics_json_and_check_catches_a_regression() {
     }
     // The same run again is deterministic, and checks clean against itself.
     let again = dir.path().join("again.json");
-    uvu(&[
-        "eval",
-        "--data",
-        s(&ds),
-        "--split",
-        "all",
-        "--model",
-        s(&model("nec-rvq6")),
-        "--model",
-        s(&model("zeropad-rvq6")),
-        "-o",
-        s(&again),
-        "--repeats",
-        "3",
-    ]);
+    eval_both(&ds, &again);
     let untimed = |v: &Value| -> Vec<Value> {
         let mut models = v["models"].as_array().unwrap().clone();
         for m in &mut models {

@@ -51,7 +51,7 @@ fn expected(rel: &str) -> Option<(Result<usize, &'static str>, bool)> {
         "boxWithCompressedCTypeArray.FBX" => (Err("attribute type 'c'"), true),
         "quad_skin.glb" => (Err("no animation"), true),
         "example.glb" | "example-embedded.gltf" => (Err("no skin"), true),
-        "example.fbx" => (Err("no"), true),
+        "example.fbx" => (Err("no skeleton"), true),
         _ => return None,
     })
 }

@@ -412,3 +412,27 @@ fn build_writes_the_name_embeddings_of_the_canonical_names() {
         assert!(worst < 1e-5, "{}: {worst}", s.skeleton);
     }
 }
+
+#[test]
+fn uvu_device_picks_cpu_here_and_refuses_what_it_cannot_do() {
+    // The PyPI onnxruntime wheel has no CUDA execution provider: auto runs on the CPU.
+    assert_eq!(uvu::model::device().unwrap(), "cpu");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("x.json");
+    for (value, says) in [
+        ("cuda", "no CUDA execution provider"),
+        ("gpu", "expected cpu, cuda or auto"),
+    ] {
+        let o = Command::new(env!("CARGO_BIN_EXE_uvu"))
+            .args(["tokenize", &sample(WALK), "-o", s(&out)])
+            .env("UVU_DEVICE", value)
+            .output()
+            .unwrap();
+        assert!(!o.status.success());
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            err.contains(says) && !err.contains("install it with"),
+            "{err}"
+        );
+    }
+}

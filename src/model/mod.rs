@@ -1,7 +1,8 @@
 //! ONNX Runtime sessions (ort with `load-dynamic`): the runtime library is found by the
 //! project's own setup, never downloaded, and a missing one is an error that says how to
-//! install it. One environment per process; sessions on the CPU, with a configurable
-//! thread count.
+//! install it. One environment per process; sessions with a configurable thread count, on
+//! the CPU, or on CUDA when the loaded runtime has that execution provider (the
+//! onnxruntime-gpu wheel) and `UVU_DEVICE` is not `cpu` ([`device`]).
 
 pub mod text;
 pub mod tokenizer;
@@ -28,6 +29,8 @@ pub enum ModelError {
     NoRuntime(String),
     #[error("{path}: {message}")]
     Model { path: String, message: String },
+    #[error("{0}")]
+    Device(String),
 }
 
 fn model_err(path: &Path) -> impl Fn(ort::Error) -> ModelError + '_ {
@@ -114,10 +117,32 @@ pub fn environment() -> Result<&'static Environment, ModelError> {
     .map_err(|e| ModelError::NoRuntime(e.clone()))
 }
 
-/// A CPU session of the ONNX file at `path`, all graph optimizations on, `threads` intra-op
-/// threads (0: the runtime's default, one per core).
+/// Where sessions run: `UVU_DEVICE` is `cpu`, `cuda` (an error when the loaded runtime
+/// has no CUDA execution provider) or `auto` (the default: CUDA when it has one).
+pub fn device() -> Result<&'static str, ModelError> {
+    use ort::ep::ExecutionProvider as _;
+    environment()?;
+    let wanted = std::env::var("UVU_DEVICE").unwrap_or_else(|_| "auto".into());
+    let cuda = ort::ep::CUDA::is_available().unwrap_or(false);
+    match (wanted.as_str(), cuda) {
+        ("cpu", _) | ("auto", false) => Ok("cpu"),
+        ("cuda" | "auto", true) => Ok("cuda"),
+        ("cuda", false) => Err(ModelError::Device(
+            "UVU_DEVICE=cuda, but the loaded ONNX Runtime has no CUDA execution provider \
+             (install onnxruntime-gpu in .venv, or point ORT_DYLIB_PATH at its library)"
+                .into(),
+        )),
+        (other, _) => Err(ModelError::Device(format!(
+            "UVU_DEVICE={other}: expected cpu, cuda or auto"
+        ))),
+    }
+}
+
+/// A session of the ONNX file at `path` on [`device`], all graph optimizations on,
+/// `threads` intra-op threads (0: the runtime's default, one per core).
 pub fn session(path: &Path, threads: usize) -> Result<Session, ModelError> {
     let env = environment()?;
+    let on_cuda = device()? == "cuda";
     let err = model_err(path);
     let builder = Session::builder(env)
         .map_err(&err)?
@@ -130,6 +155,11 @@ pub fn session(path: &Path, threads: usize) -> Result<Session, ModelError> {
     } else {
         builder
     };
+    if on_cuda {
+        builder = builder
+            .with_execution_providers([ort::ep::CUDA::default().build().error_on_failure()])
+            .map_err(|e| err(e.into()))?;
+    }
     if !path.is_file() {
         return Err(ModelError::Model {
             path: path.display().to_string(),

@@ -80,6 +80,17 @@ pub fn skeleton_input(s: &SkeletonRow, embed: &HashMap<String, Vec<f32>>) -> Ske
     }
 }
 
+/// A skeleton row's parents and offsets as forward kinematics takes them.
+fn geometry(s: &SkeletonRow) -> (Vec<Option<usize>>, Vec<DVec3>) {
+    let parents = s.parents.iter().map(|&p| usize::try_from(p).ok()).collect();
+    let offsets = s
+        .offsets
+        .chunks_exact(3)
+        .map(|o| DVec3::new(o[0].into(), o[1].into(), o[2].into()))
+        .collect();
+    (parents, offsets)
+}
+
 /// MiniLM embeddings of every distinct text.
 pub fn embed_all(
     text: &mut TextEncoder,
@@ -335,13 +346,7 @@ pub fn model_metrics(
                 .map(|&i| {
                     let c = &set.clips[i];
                     let s = &set.skeletons[c.skeleton];
-                    let parents: Vec<Option<usize>> =
-                        s.parents.iter().map(|&p| usize::try_from(p).ok()).collect();
-                    let offsets: Vec<DVec3> = s
-                        .offsets
-                        .chunks_exact(3)
-                        .map(|o| DVec3::new(o[0].into(), o[1].into(), o[2].into()))
-                        .collect();
+                    let (parents, offsets) = geometry(s);
                     metrics::motion_errors(&parents, &offsets, &c.theta, recon[i].as_ref().unwrap())
                 })
                 .collect();
@@ -683,16 +688,7 @@ pub fn transfer_metrics(
             ..v.theta.clone()
         };
         let sk = &aug.skeletons[v.skeleton];
-        let parents: Vec<Option<usize>> = sk
-            .parents
-            .iter()
-            .map(|&p| usize::try_from(p).ok())
-            .collect();
-        let offsets: Vec<DVec3> = sk
-            .offsets
-            .chunks_exact(3)
-            .map(|o| DVec3::new(o[0].into(), o[1].into(), o[2].into()))
-            .collect();
+        let (parents, offsets) = geometry(sk);
         let start = v.theta.start_position;
         let a = metrics::positions(&parents, &offsets, &v.theta, start, true);
         let b = metrics::positions(&parents, &offsets, &pred, start, true);

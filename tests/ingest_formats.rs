@@ -22,20 +22,9 @@ fn raw(dir: &Path, rel: &str) -> PathBuf {
 
 /// Every .fbx / .gltf / .glb file under `dir`, sorted.
 fn scene_files(dir: &Path) -> Vec<PathBuf> {
-    let mut out = Vec::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for entry in std::fs::read_dir(&d).unwrap() {
-            let path = entry.unwrap().path();
-            if path.is_dir() {
-                stack.push(path);
-            } else if ingest::Format::of(&path).is_some_and(|f| f != ingest::Format::Bvh) {
-                out.push(path);
-            }
-        }
-    }
-    out.sort();
-    out
+    common::files_where(dir, |p| {
+        ingest::Format::of(p).is_some_and(|f| f != ingest::Format::Bvh)
+    })
 }
 
 /// What each raw scene file must give: `Ok(n)` at least n takes (exactly n where

@@ -20,6 +20,13 @@ pub fn data_dir() -> Option<PathBuf> {
 
 /// Every `.bvh` file under `dir`, sorted.
 pub fn bvh_files(dir: &Path) -> Vec<PathBuf> {
+    files_where(dir, |p| {
+        p.extension().is_some_and(|e| e.eq_ignore_ascii_case("bvh"))
+    })
+}
+
+/// Every file under `dir` that `keep` accepts, sorted.
+pub fn files_where(dir: &Path, keep: impl Fn(&Path) -> bool) -> Vec<PathBuf> {
     let mut out = Vec::new();
     let mut stack = vec![dir.to_path_buf()];
     while let Some(d) = stack.pop() {
@@ -27,10 +34,7 @@ pub fn bvh_files(dir: &Path) -> Vec<PathBuf> {
             let path = entry.unwrap().path();
             if path.is_dir() {
                 stack.push(path);
-            } else if path
-                .extension()
-                .is_some_and(|e| e.eq_ignore_ascii_case("bvh"))
-            {
+            } else if keep(&path) {
                 out.push(path);
             }
         }

@@ -45,12 +45,15 @@ class QuantizerConfig:
     codebook_size: int = 512  # K
     ema_decay: float = 0.99  # EMA codebook updates (van den Oord et al. 2017, appendix)
     commitment: float = 0.02  # beta of the commitment loss
+    reset_below: float = 0.1  # restart a code below this fraction of its uniform EMA usage
 
     def __post_init__(self):
         if self.type not in ("rvq", "vq"):
             raise ValueError(f"quantizer.type {self.type!r}: expected rvq or vq")
         if self.type == "vq" and self.depth != 1:
             raise ValueError(f"quantizer.type vq has depth 1, not {self.depth}")
+        if not 0.0 <= self.reset_below < 1.0:
+            raise ValueError(f"quantizer.reset_below {self.reset_below} is not in [0, 1)")
         if self.depth < 1 or self.codebook_size < 2:
             raise ValueError("quantizer.depth >= 1 and codebook_size >= 2")
 
@@ -215,10 +218,10 @@ def _small(kind: str, name: str, qtype: str = "rvq", depth: int = 6) -> RunConfi
         kind=kind,
         rest_pose_prob=_rest_pose_prob(kind),
         quantizer=QuantizerConfig(type=qtype, depth=depth, codebook_size=512),
-        # Sized for about 60 minutes on the 2-core CPU with --threads 1 (smoke runs: OwO
-        # ~0.6 it/s, TAT ~0.7 it/s at batch 16; the evaluator ~4x faster).
+        # Sized for at most 60 minutes on the 2-core CPU with --threads 1 (the shipped NEC:
+        # 600 OwO + 1800 TAT steps in 30 minutes; the evaluator ~4x faster per step).
         optim=OptimConfig(
-            iters=4000 if kind == "evaluator" else 1800,
+            iters=4000 if kind == "evaluator" else 2600,
             batch_size=16,
             lr=5e-4,
             lr_min=5e-5,

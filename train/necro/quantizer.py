@@ -4,7 +4,8 @@ over squared distances) and the code -> vector gather export to ONNX.
 VQ-VAE (van den Oord et al. 2017): codebooks updated by exponential moving averages of the
 assigned vectors, a commitment loss beta * |z - sg(q)|^2, the straight-through estimator.
 RVQ (SoundStream, Zeghidour et al. 2021): stage r quantizes the residual left by stages < r.
-Codes used less than once per step (EMA) are reset to random inputs of the batch.
+A code whose EMA usage falls below `reset_below` of the uniform share (inputs per step / K)
+is restarted on a random input of the batch.
 """
 
 from __future__ import annotations
@@ -23,9 +24,9 @@ def nearest(x: torch.Tensor, codebook: torch.Tensor) -> torch.Tensor:
 
 
 class Codebook(nn.Module):
-    def __init__(self, size: int, dim: int, decay: float):
+    def __init__(self, size: int, dim: int, decay: float, reset_below: float):
         super().__init__()
-        self.decay = decay
+        self.decay, self.reset_below = decay, reset_below
         self.register_buffer("embed", torch.randn(size, dim) * 0.1)
         self.register_buffer("ema_count", torch.ones(size))
         self.register_buffer("ema_sum", self.embed.clone())
@@ -36,9 +37,10 @@ class Codebook(nn.Module):
         """EMA step on rows x (M, D) assigned to idx (M,); under DDP, summed over ranks."""
         if not bool(self.initialized):  # start from data (k-means++-free, a random draw)
             pick = torch.randint(0, x.shape[0], (self.embed.shape[0],), device=x.device)
+            share = x.shape[0] / self.embed.shape[0]
             self.embed.copy_(x[pick])
-            self.ema_sum.copy_(x[pick])
-            self.ema_count.fill_(1.0)
+            self.ema_sum.copy_(x[pick] * share)  # so that ema_sum / ema_count == embed
+            self.ema_count.fill_(share)
             self.initialized.fill_(True)
             if torch.distributed.is_initialized():
                 torch.distributed.broadcast(self.embed, 0)
@@ -55,18 +57,22 @@ class Codebook(nn.Module):
         n = self.ema_count.sum()
         smoothed = (self.ema_count + 1e-5) / (n + self.embed.shape[0] * 1e-5) * n  # Laplace
         self.embed.copy_(self.ema_sum / smoothed.unsqueeze(1))
-        # A code whose EMA usage falls below one vector per step is restarted on a random
-        # input of the batch (the "reset" of MoMask's EMA quantizer); without it a few codes
-        # take every input and the rest never move.
-        dead = self.ema_count < 1.0
+        # A code whose EMA usage falls well below its uniform share of the step's inputs is
+        # restarted on a random input of the batch (the "reset" of MoMask's EMA quantizer);
+        # without it a few codes take every input and the rest never move. The threshold is
+        # relative: a fixed "one vector per step" restarts nearly every code each step when
+        # a step has fewer inputs than codes, which copies the batch into the codebook and
+        # leaves training without a bottleneck.
+        share = count.sum() / self.embed.shape[0]
+        dead = self.ema_count < self.reset_below * share
         if dead.any():
             pick = torch.randint(0, x.shape[0], (int(dead.sum()),), device=x.device)
             fresh = x[pick]
             if torch.distributed.is_initialized():
                 torch.distributed.broadcast(fresh, 0)
             self.embed[dead] = fresh
-            self.ema_sum[dead] = fresh
-            self.ema_count[dead] = 1.0
+            self.ema_sum[dead] = fresh * share
+            self.ema_count[dead] = share
 
 
 class ResidualVQ(nn.Module):
@@ -76,7 +82,8 @@ class ResidualVQ(nn.Module):
         super().__init__()
         self.cfg = cfg
         self.books = nn.ModuleList(
-            Codebook(cfg.codebook_size, dim, cfg.ema_decay) for _ in range(cfg.depth)
+            Codebook(cfg.codebook_size, dim, cfg.ema_decay, cfg.reset_below)
+            for _ in range(cfg.depth)
         )
 
     def encode(self, z: torch.Tensor) -> torch.Tensor:

@@ -19,6 +19,11 @@ from .owo import OwO
 from .quantizer import ResidualVQ
 
 IDENTITY = torch.tensor([0.0, 0, 0, 1, 0, 0, 0, 1, 0])  # a Theta row: no motion, no rotation
+# Theta's channels are multiplied by this inside the tokenizers and in the Theta loss: the
+# root's displacement (std 0.010 / 0.010 / 0.028 diameters per frame on the dev train split)
+# by 50, so that it weighs like the rot6D channels (std about 0.5) instead of about 2,000x
+# less; left small, its per-frame errors integrate into a drifting trajectory.
+THETA_SCALE = torch.tensor([50.0, 50, 50, 1, 1, 1, 1, 1, 1])
 
 
 class _Block(nn.Module):
@@ -47,10 +52,11 @@ class TATEncoder(nn.Module):
         self.virtual = nn.Parameter(torch.randn(cfg.dim) * 0.02)
         self.blocks = nn.ModuleList(_Block(cfg, s, up=False) for s in cfg.strides)
         self.out = nn.Linear(cfg.dim, cfg.dim)
+        self.register_buffer("scale", THETA_SCALE, persistent=False)
 
     def forward(self, theta, h, mask):
         # theta (B, T, J, 9), h (B, J, do), mask (B, J) -> z (B, T/r, d)
-        x = self.inp(theta) + self.skel(h).unsqueeze(1)  # (B, T, J, d)
+        x = self.inp(theta * self.scale) + self.skel(h).unsqueeze(1)  # (B, T, J, d)
         x, m = _with_virtual(x, self.virtual, mask)  # (B, T, J+1, d)
         for blk in self.blocks:
             x = over_time(x, blk.time)
@@ -67,6 +73,7 @@ class TATDecoder(nn.Module):
         self.blocks = nn.ModuleList(_Block(cfg, s, up=True) for s in reversed(cfg.strides))
         self.out = mlp(cfg.dim, cfg.dim, 9)
         self.register_buffer("identity", IDENTITY, persistent=False)
+        self.register_buffer("scale", THETA_SCALE, persistent=False)
 
     def forward(self, zq, h, mask):
         # zq (B, T/r, d), h (B, J, do) of the TARGET skeleton, mask (B, J) -> (B, T, J, 9)
@@ -79,7 +86,7 @@ class TATDecoder(nn.Module):
             x = over_time(x, blk.time)
         # Predicted as a change from the identity rotation (rot6D [1, 0, 0, 0, 1, 0]), so an
         # untrained decoder starts at the rest pose rather than at random rotations.
-        return self.out(x[:, :, :-1]) + self.identity
+        return self.out(x[:, :, :-1]) / self.scale + self.identity
 
 
 class NEC(nn.Module):

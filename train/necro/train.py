@@ -33,7 +33,7 @@ from .geometry import forward_kinematics, randomize_rest_pose
 from .labels import CMU_INDEX, clip_label, read_cmu_index
 from .layers import masked_mse
 from .owo import OwO, PretextHeads, lca_matrix
-from .tat import NEC
+from .tat import NEC, THETA_SCALE
 from .text_encoder import EmbeddingCache
 from .zeropad import ZeroPad
 
@@ -82,9 +82,9 @@ class TokenizerLoss(nn.Module):
         out, _, commit, ppl = self.model(theta, skel)
         pos, _ = forward_kinematics(out, skel["parents"], skel["offsets"])
         ref, _ = forward_kinematics(theta, skel["parents"], skel["offsets"])
-        w = self.cfg.loss
+        w, scale = self.cfg.loss, THETA_SCALE.to(theta)
         return {
-            "theta": w.theta * masked_mse(out, theta, skel["mask"]),
+            "theta": w.theta * masked_mse(out * scale, theta * scale, skel["mask"]),
             "positions": w.positions * masked_mse(pos, ref, skel["mask"]),
             "commit": w.commitment * self.cfg.quantizer.commitment * commit,
             "_perplexity": ppl.detach(),

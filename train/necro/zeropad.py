@@ -13,7 +13,7 @@ from torch import nn
 from .config import QuantizerConfig, TATConfig
 from .layers import ResNet1D, Up, down_conv
 from .quantizer import ResidualVQ
-from .tat import IDENTITY
+from .tat import IDENTITY, THETA_SCALE
 
 
 class ZeroPad(nn.Module):
@@ -22,6 +22,7 @@ class ZeroPad(nn.Module):
         self.max_joints = max_joints
         self.register_buffer("layout", torch.eye(max_joints), persistent=False)
         self.register_buffer("identity", IDENTITY, persistent=False)
+        self.register_buffer("scale", THETA_SCALE, persistent=False)
         self.downsample = tat.downsample
         d = tat.dim
         self.inp = nn.Conv1d(9 * max_joints, d, 3, padding=1)
@@ -46,13 +47,14 @@ class ZeroPad(nn.Module):
         # Slot k of the layout <- joint k: a slice of the identity, which exports with a
         # dynamic J (a pad whose width depends on J does not trace).
         place = self.layout[:j]  # (J, Jmax)
-        x = torch.einsum("btjc,jk->btkc", theta, place)  # (B, T, Jmax, 9), zeros beyond J
+        # (B, T, Jmax, 9), zeros beyond J
+        x = torch.einsum("btjc,jk->btkc", theta * self.scale, place)
         return self.enc(self.inp(x.flatten(2).transpose(1, 2))).transpose(1, 2)
 
     def _theta(self, zq, joints):
         y = self.out(self.dec(zq.transpose(1, 2))).transpose(1, 2)  # (B, T, Jmax*9)
         y = y.reshape(y.shape[0], y.shape[1], self.max_joints, 9)[:, :, :joints]
-        return y + self.identity  # a change from the identity rotation, as TAT's decoder
+        return y / self.scale + self.identity  # a change from the identity, as TAT's decoder
 
     def forward(self, theta, src, dst=None):
         """Same signature as NEC.forward; the skeletons give only J."""

@@ -33,6 +33,21 @@ def test_rvq_codes_round_trip_and_depth_helps():
     assert errors[0] > errors[1] > errors[2]
 
 
+def test_training_keeps_a_bottleneck_with_fewer_inputs_than_codes():
+    # 32 inputs per step for 64 codes: the codebook must learn the distribution, not copy
+    # each batch (then training would quantize exactly and held-out data badly).
+    torch.manual_seed(0)
+    q = ResidualVQ(QuantizerConfig(type="vq", depth=1, codebook_size=64), 8).train()
+    for _ in range(200):
+        q(torch.randn(32, 8))
+    _, _, train_commit, _ = q(torch.randn(32, 8))
+    q.eval()
+    _, _, held_out, _ = q(torch.randn(32, 8))
+    assert 0.5 * held_out < train_commit < 2 * held_out, (train_commit, held_out)
+    used = (q.books[0].ema_count > q.cfg.reset_below * 32 / 64).sum()
+    assert used > 32  # codes survive between steps
+
+
 def test_straight_through_passes_gradients():
     q = ResidualVQ(QuantizerConfig(type="vq", depth=1, codebook_size=8), 4)
     z = torch.randn(10, 4, requires_grad=True)

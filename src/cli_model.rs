@@ -142,11 +142,12 @@ pub fn eval(a: &EvalArgs) -> Result<()> {
     bar.set_total((set.clips.len() * models.len()) as u64);
     let mut entries = Vec::new();
     for dir in &models {
-        let mut model = Tokenizer::load(dir, a.threads)?;
+        let mut workers = Tokenizer::workers(dir, a.threads)?;
         let advance = |n: usize| bar.advance(n as u64);
-        let mut entry = uvu::eval::model_metrics(&mut model, &set, &mut space, &opts, &advance)?;
+        let mut entry =
+            uvu::eval::model_metrics(&mut workers, &set, &mut space, &opts, &advance)?;
         if let Some(aug) = &aug {
-            entry["transfer"] = uvu::eval::transfer_metrics(&mut model, &set, aug)?;
+            entry["transfer"] = uvu::eval::transfer_metrics(&mut workers[0], &set, aug)?;
         }
         entries.push(entry);
     }

@@ -14,6 +14,7 @@
 
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use glam::DVec3;
 use serde_json::{Value, json};
@@ -199,38 +200,75 @@ impl EvalSet {
 }
 
 /// Each clip encoded and decoded on its own skeleton (cropped to its frames), or None
-/// where the model cannot take the skeleton. `progress` is called with clips done.
+/// where the model cannot take the skeleton. The batches are shared out among `workers`
+/// (copies of one tokenizer, see [`Tokenizer::workers`]), each on its own thread;
+/// `progress` is called with clips done.
 pub fn reconstruct_all(
-    model: &mut Tokenizer,
+    workers: &mut [Tokenizer],
     set: &EvalSet,
-    progress: &dyn Fn(usize),
+    progress: &(dyn Fn(usize) + Sync),
 ) -> Result<Vec<Option<Theta>>, ModelError> {
-    let r = model.downsample();
+    let r = workers.first().map_or(1, Tokenizer::downsample);
+    let batches = set.batches(|c| c.theta.frames.div_ceil(r) * r);
+    let next = AtomicUsize::new(0);
+    let done: Vec<Result<Vec<(usize, Theta)>, ModelError>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = workers
+            .iter_mut()
+            .map(|model| {
+                let (next, batches) = (&next, &batches);
+                scope.spawn(move || {
+                    let mut done = Vec::new();
+                    while let Some(batch) = batches.get(next.fetch_add(1, Ordering::Relaxed)) {
+                        done.extend(reconstruct_batch(model, set, batch)?);
+                        progress(batch.len());
+                    }
+                    Ok(done)
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().expect("a reconstruction worker panicked"))
+            .collect()
+    });
     let mut out: Vec<Option<Theta>> = (0..set.clips.len()).map(|_| None).collect();
-    for batch in set.batches(|c| c.theta.frames.div_ceil(r) * r) {
-        let skeleton = &set.inputs[set.clips[batch[0]].skeleton];
-        if model.check_joints(skeleton.joints()).is_ok() {
-            let padded: Vec<Theta> = batch
-                .iter()
-                .map(|&i| pad_frames(&set.clips[i].theta, r))
-                .collect();
-            let refs: Vec<&Theta> = padded.iter().collect();
-            let codes = model.encode(&refs, skeleton)?;
-            let code_refs: Vec<&Codes> = codes.iter().collect();
-            let decoded = model.decode(&code_refs, skeleton)?;
-            for (&i, values) in batch.iter().zip(decoded) {
-                let truth = &set.clips[i].theta;
-                let mut values = values;
-                values.truncate(truth.frames * truth.joints * 9);
-                out[i] = Some(Theta {
-                    values,
-                    ..truth.clone()
-                });
-            }
-        }
-        progress(batch.len());
+    for (i, theta) in done.into_iter().collect::<Result<Vec<_>, _>>()?.into_iter().flatten() {
+        out[i] = Some(theta);
     }
     Ok(out)
+}
+
+/// One batch of clips (one skeleton, one padded length) encoded and decoded; nothing
+/// when the model cannot take the skeleton.
+fn reconstruct_batch(
+    model: &mut Tokenizer,
+    set: &EvalSet,
+    batch: &[usize],
+) -> Result<Vec<(usize, Theta)>, ModelError> {
+    let r = model.downsample();
+    let skeleton = &set.inputs[set.clips[batch[0]].skeleton];
+    if model.check_joints(skeleton.joints()).is_err() {
+        return Ok(Vec::new());
+    }
+    let padded: Vec<Theta> = batch
+        .iter()
+        .map(|&i| pad_frames(&set.clips[i].theta, r))
+        .collect();
+    let codes = model.encode(&padded.iter().collect::<Vec<_>>(), skeleton)?;
+    let decoded = model.decode(&codes.iter().collect::<Vec<_>>(), skeleton)?;
+    Ok(batch
+        .iter()
+        .zip(decoded)
+        .map(|(&i, mut values)| {
+            let truth = &set.clips[i].theta;
+            values.truncate(truth.frames * truth.joints * 9);
+            let theta = Theta {
+                values,
+                ..truth.clone()
+            };
+            (i, theta)
+        })
+        .collect())
 }
 
 /// Evaluator embeddings of each clip's Theta (`thetas[i]` for clip i; None: skipped).
@@ -309,14 +347,15 @@ impl Default for EvalOptions {
 
 /// One model's entry of metrics.json (`id`, `variant`, `subsets`).
 pub fn model_metrics(
-    model: &mut Tokenizer,
+    workers: &mut [Tokenizer],
     set: &EvalSet,
     space: &mut Option<EvaluatorSpace>,
     opts: &EvalOptions,
-    progress: &dyn Fn(usize),
+    progress: &(dyn Fn(usize) + Sync),
 ) -> Result<Value, EvalError> {
     let started = std::time::Instant::now();
-    let recon = reconstruct_all(model, set, progress)?;
+    let recon = reconstruct_all(workers, set, progress)?;
+    let model = &workers[0];
     let seconds = started.elapsed().as_secs_f64();
     let frames: usize = (0..set.clips.len())
         .filter(|&i| recon[i].is_some())

@@ -271,7 +271,9 @@ enum Command {
         /// Relative tolerance of --check.
         #[arg(long, default_value_t = 0.02)]
         tolerance: f64,
-        /// ONNX Runtime intra-op threads (0: one per core).
+        /// Cores to use (0: all): that many tokenizer copies run batches side by side,
+        /// each single-threaded; the text encoder and evaluator take as many intra-op
+        /// threads.
         #[arg(long, default_value_t = 0)]
         threads: usize,
     },
@@ -509,6 +511,12 @@ fn print_summary(summary: &build::Summary, json: bool) -> Result<()> {
         println!(
             "  {} distinct joint names unmapped ({n} occurrences); see manifest.json",
             summary.unmapped_names.len()
+        );
+    }
+    if !summary.nearest_names.is_empty() {
+        println!(
+            "  {} distinct joint names mapped by their nearest vocabulary phrase; see manifest.json",
+            summary.nearest_names.len()
         );
     }
     Ok(())

@@ -59,6 +59,34 @@ pub struct Pipeline {
     /// Captions from file names and the CMU index (src/build/captions.rs).
     #[serde(default)]
     pub captions: CaptionRules,
+    /// The `names` pass's nearest-neighbour fallback.
+    #[serde(default)]
+    pub names: NameOptions,
+}
+
+/// A pipeline's `[names]` table.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NameOptions {
+    /// A name the rules cannot map takes its nearest vocabulary phrase (MiniLM cosine
+    /// similarity) from this similarity up; above 1 turns the fallback off. The default,
+    /// 0.82, takes `finger tip` -> `finger` (0.83) and `toe tip` -> `toe` (0.83) and leaves
+    /// `face jaw shaper` -> `face jaw` (0.81), `skull` -> `head` (0.72) and `armor` ->
+    /// `chest` (0.54) unmapped.
+    #[serde(default = "default_nearest")]
+    pub nearest_min_similarity: f64,
+}
+
+impl Default for NameOptions {
+    fn default() -> Self {
+        NameOptions {
+            nearest_min_similarity: default_nearest(),
+        }
+    }
+}
+
+fn default_nearest() -> f64 {
+    0.82
 }
 
 /// A pipeline's `[captions]` table.

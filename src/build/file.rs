@@ -22,6 +22,8 @@ pub struct FileResult {
     pub tail_frames_dropped: u64,
     /// Raw names the name rules could not map.
     pub unmapped: Vec<String>,
+    /// Raw names the rules could not map that took their nearest vocabulary phrase.
+    pub nearest: Vec<String>,
 }
 
 impl FileResult {
@@ -35,6 +37,7 @@ impl FileResult {
             rejects: Vec::new(),
             tail_frames_dropped: 0,
             unmapped: Vec::new(),
+            nearest: Vec::new(),
         }
     }
 
@@ -146,6 +149,15 @@ pub fn add_windows(clip: &Clip, meta: &ClipMeta, pipeline: &Pipeline, result: &m
     result
         .unmapped
         .extend(clip.unmapped.iter().map(|&j| clip.names[j].clone()));
+    if clip.passes.iter().any(|p| p == "names") {
+        let rules = crate::clean::names::NameRules::builtin();
+        result.nearest.extend(
+            (0..clip.joints())
+                .filter(|j| !clip.unmapped.contains(j))
+                .filter(|&j| rules.canonical(&clip.names[j]).is_none())
+                .map(|j| clip.names[j].clone()),
+        );
+    }
     match window::cut(clip, pipeline.window, pipeline.min_frames) {
         Err(why) => result.reject(
             meta.rel,

@@ -91,8 +91,12 @@ pub struct Summary {
     pub tail_frames_dropped: u64,
     /// Rejects by stage, then reason.
     pub rejects_by_reason: BTreeMap<String, BTreeMap<String, usize>>,
-    /// Raw names the name rules could not map, with their counts over clips' skeletons.
+    /// Raw names neither the name rules nor the nearest-neighbour fallback could map,
+    /// with their counts over clips' skeletons.
     pub unmapped_names: BTreeMap<String, usize>,
+    /// Raw names the rules could not map that took their nearest vocabulary phrase.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub nearest_names: BTreeMap<String, crate::clean::names_pass::Nearest>,
     /// What the build could not do but did not stop for (no text encoder for the name
     /// embeddings).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
@@ -167,6 +171,8 @@ struct ChunkDone {
     inputs: Vec<(String, String)>,
     tail_frames_dropped: u64,
     unmapped_names: BTreeMap<String, usize>,
+    #[serde(default)]
+    nearest_names: BTreeMap<String, usize>,
     /// sha256 of the side files the chunk read (HumanML3D's index, splits and captions).
     #[serde(default)]
     side_sha256: String,
@@ -370,6 +376,7 @@ fn build_chunk(
         inputs: Vec::new(),
         tail_frames_dropped: 0,
         unmapped_names: BTreeMap::new(),
+        nearest_names: BTreeMap::new(),
         side_sha256: side_sha256(side),
     };
     for (rel, r) in inputs.iter().zip(results) {
@@ -378,6 +385,9 @@ fn build_chunk(
         if !r.motions.is_empty() {
             for name in r.unmapped {
                 *done.unmapped_names.entry(name).or_default() += 1;
+            }
+            for name in r.nearest {
+                *done.nearest_names.entry(name).or_default() += 1;
             }
         }
         motions.extend(r.motions);
@@ -474,6 +484,11 @@ pub fn merge(data: &[PathBuf], out: &Path) -> Result<Summary, BuildError> {
         for (name, n) in done.unmapped_names {
             *summary.unmapped_names.entry(name).or_default() += n;
         }
+        for name in done.nearest_names.into_keys() {
+            if let Ok(Some(n)) = crate::clean::names_pass::nearest(&name) {
+                summary.nearest_names.insert(name, n);
+            }
+        }
         let mut kept: Vec<MotionRow> = Vec::new();
         for row in shards::read_motions(&dir.join("motions.parquet"))? {
             if let Some(original) = seen.get(&row.content_hash) {
@@ -505,6 +520,13 @@ pub fn merge(data: &[PathBuf], out: &Path) -> Result<Summary, BuildError> {
     summary.skeletons = skeletons.len();
     let mut skeletons: Vec<SkeletonRow> = skeletons.into_values().collect();
     embed_names_or_warn(&mut skeletons, &mut summary);
+    if !summary.unmapped_names.is_empty()
+        && let Err(e) = crate::clean::names_pass::nearest("Hips")
+    {
+        summary
+            .warnings
+            .push(format!("names: no nearest-neighbour fallback for unmapped names: {e}"));
+    }
     shards::write_skeletons(&out.join("skeletons.parquet"), &skeletons)?;
     shards::write_rejects(&out.join("rejects.parquet"), &rejects)?;
     let manifest = serde_json::json!({
@@ -522,6 +544,7 @@ pub fn merge(data: &[PathBuf], out: &Path) -> Result<Summary, BuildError> {
         "counts": counts,
         "tail_frames_dropped": summary.tail_frames_dropped,
         "unmapped_names": summary.unmapped_names,
+        "nearest_names": summary.nearest_names,
     });
     write_json(&out.join("manifest.json"), &manifest)?;
     summary.seconds = started.elapsed().as_secs_f64();

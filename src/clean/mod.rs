@@ -10,7 +10,7 @@ mod bone_length;
 pub(crate) mod clip;
 mod drop_joints;
 pub mod names;
-mod names_pass;
+pub mod names_pass;
 mod reroot;
 mod resample;
 mod root_fix;

@@ -45,7 +45,10 @@
 //!
 //! Names the rules cannot place are unmapped (`None`), never guessed: helpers and
 //! attachments (`Bip01_Footsteps`, `Dog_LeftArmor001`, `cyl_1`), the Labrador's side strap
-//! `Dog_LeftTail001` (a tail takes no side), `child1`.
+//! `Dog_LeftTail001` (a tail takes no side), `child1`. The `names` pass then tries each
+//! on its nearest vocabulary phrase in the text-embedding space
+//! ([`crate::clean::names_pass::nearest`], from [`NameRules::unread`] and
+//! [`NameRules::phrases`]).
 //!
 //! # Example
 //! ```
@@ -189,6 +192,9 @@ pub struct NameRules {
     exact: HashMap<String, String>,
     center: HashMap<String, String>,
     sided: HashMap<String, String>,
+    /// Every (part, phrase as written, sided) of [center] and [sided], for the
+    /// nearest-neighbour fallback.
+    phrases: Vec<(String, String, bool)>,
     neighbours: Vec<Neighbour>,
 }
 
@@ -223,6 +229,8 @@ struct Words {
     conflict: bool,
     /// The remaining words, lower case, run together.
     key: String,
+    /// The same words, lower case, spaced.
+    phrase: String,
     numbers: Vec<u32>,
     /// A digit word too long for `u32`.
     bad_number: bool,
@@ -292,6 +300,14 @@ impl NameRules {
                 why: "is empty",
             });
         }
+        let phrases: Vec<(String, String, bool)> = [(&file.center, false), (&file.sided, true)]
+            .into_iter()
+            .flat_map(|(table, sided)| {
+                table.iter().flat_map(move |(part, list)| {
+                    list.iter().map(move |p| (part.clone(), p.clone(), sided))
+                })
+            })
+            .collect();
         let exact = phrase_table("exact", file.exact, true)?;
         let center = phrase_table("center", file.center, false)?;
         let sided = phrase_table("sided", file.sided, false)?;
@@ -337,6 +353,7 @@ impl NameRules {
             exact,
             center,
             sided,
+            phrases,
             neighbours,
         })
     }
@@ -361,9 +378,43 @@ impl NameRules {
         }
     }
 
+    /// What the rules read in a name they cannot map, for the nearest-neighbour fallback:
+    /// its words without side, number and end mark (`Dog_LeftTail001` -> `tail`, Left, 1);
+    /// `None` when it has both sides, several numbers or no words.
+    #[must_use]
+    pub fn unread(&self, raw: &str) -> Option<Unread> {
+        let w = self.words(self.strip(raw));
+        if w.conflict || w.bad_number || w.numbers.len() > 1 || w.phrase.is_empty() {
+            return None;
+        }
+        Some(Unread {
+            side: w.side,
+            phrase: w.phrase,
+            number: w.numbers.first().copied(),
+            end: w.end,
+        })
+    }
+
+    /// Every phrase of the [center] and [sided] tables: (part, phrase, sided).
+    #[must_use]
+    pub fn phrases(&self) -> &[(String, String, bool)] {
+        &self.phrases
+    }
+
     /// Canonical names for a whole skeleton (see [`standardize`]), with these rules.
     #[must_use]
     pub fn standardize(&self, raw_names: &[String], parents: &[Option<usize>]) -> Standardized {
+        self.standardize_with(raw_names, parents, &mut |_| None)
+    }
+
+    /// [`NameRules::standardize`], asking `fallback` for each name the rules cannot map
+    /// (the raw name -> a canonical name, or `None` to leave it unmapped).
+    pub fn standardize_with(
+        &self,
+        raw_names: &[String],
+        parents: &[Option<usize>],
+        fallback: &mut dyn FnMut(&str) -> Option<String>,
+    ) -> Standardized {
         let n = raw_names.len();
         let parent = |j: usize| {
             parents
@@ -408,10 +459,10 @@ impl NameRules {
         for (j, (raw, reading)) in raw_names.iter().zip(&readings).enumerate() {
             let name = match reading {
                 Some(r) => r.name(),
-                None => {
+                None => fallback(raw).unwrap_or_else(|| {
                     unmapped.push(j);
                     self.strip(raw).to_string()
-                }
+                }),
             };
             let name = unique(name, &taken);
             taken.insert(name.clone());
@@ -479,6 +530,7 @@ impl NameRules {
             side: None,
             conflict: false,
             key: String::new(),
+            phrase: String::new(),
             numbers: Vec::new(),
             bad_number: false,
             end: false,
@@ -507,6 +559,7 @@ impl NameRules {
             w.end = true;
         }
         w.key = rest.concat();
+        w.phrase = rest.join(" ");
         w
     }
 
@@ -552,6 +605,34 @@ impl NameRules {
             let rest = key.strip_prefix(word.as_str())?;
             self.sided.get(rest).map(|part| (Some(*side), part))
         })
+    }
+}
+
+/// A name the rules cannot map, as read by [`NameRules::unread`].
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Unread {
+    pub side: Option<Side>,
+    /// The remaining words, lower case, spaced (`face jaw shaper`).
+    pub phrase: String,
+    number: Option<u32>,
+    end: bool,
+}
+
+impl Unread {
+    /// The canonical name with `part` for these words (side, chain number, end mark as
+    /// the rules write them), or `None` where the number would clash with the part's own.
+    #[must_use]
+    pub fn name(&self, part: &str) -> Option<String> {
+        if self.number.is_some() && part.ends_with(|c: char| c.is_ascii_digit()) {
+            return None;
+        }
+        let reading = Reading {
+            side: self.side,
+            part,
+            number: self.number,
+            end: self.end,
+        };
+        Some(reading.name())
     }
 }
 

@@ -255,6 +255,22 @@ impl Tokenizer {
         })
     }
 
+    /// `count` copies of the tokenizer in `dir` (0: one per core), each with
+    /// single-threaded sessions, for running batches side by side ([`crate::eval`]): on
+    /// the CPU one batch per core outruns one session spreading each batch over the
+    /// cores (`scripts/bench_tokenizer.py`). On CUDA, one copy with the default threads.
+    pub fn workers(dir: &Path, count: usize) -> Result<Vec<Tokenizer>, ModelError> {
+        if super::device()? == "cuda" {
+            return Ok(vec![Tokenizer::load(dir, 0)?]);
+        }
+        let count = if count == 0 {
+            std::thread::available_parallelism().map_or(1, usize::from)
+        } else {
+            count
+        };
+        (0..count).map(|_| Tokenizer::load(dir, 1)).collect()
+    }
+
     /// The temporal downsampling r.
     #[must_use]
     pub fn downsample(&self) -> usize {

@@ -67,6 +67,10 @@ class TATConfig:
     heads: int = 4
     strides: list[int] = field(default_factory=lambda: [2, 2])  # time downsampling per block
     window: int = 64  # training window, frames
+    # Decoder: the code vector is added to every joint token at every (downsampled) frame,
+    # as the encoder adds Proj(h_j) to each joint's MLP(Theta); without it only the virtual
+    # joint carries the code and the joints read it through attention alone.
+    codes_to_joints: bool = False
 
     def __post_init__(self):
         if len(self.strides) != self.blocks:
@@ -184,6 +188,7 @@ def _paper_tat() -> TATConfig:
         heads=8,
         strides=[2, 2, 1],
         window=64,
+        codes_to_joints=True,
     )
 
 
@@ -217,6 +222,7 @@ def _small(kind: str, name: str, qtype: str = "rvq", depth: int = 6) -> RunConfi
         name=name,
         kind=kind,
         rest_pose_prob=_rest_pose_prob(kind),
+        tat=TATConfig(codes_to_joints=True),
         quantizer=QuantizerConfig(type=qtype, depth=depth, codebook_size=512),
         # Sized for at most 60 minutes on the 2-core CPU with --threads 1 (the shipped NEC:
         # 600 OwO + 1800 TAT steps in 30 minutes; the evaluator ~4x faster per step).

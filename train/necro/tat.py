@@ -6,6 +6,8 @@ joint) and a transformer over the joints (per frame, padded joints masked). Only
 virtual joint's sequence (B, T/r, d) is quantized (VQ or RVQ). The decoder mirrors it: the
 TARGET skeleton's OwO embeddings at every (downsampled) frame plus the quantized virtual
 joint, transformer over joints then upsampling + ResNet1D over time, and an MLP to Theta.
+With `codes_to_joints` (the named configs) each joint token also starts with the code
+vector, X_tj = Proj(h_j) + Lin(zq_t), the mirror of the encoder's input sum.
 """
 
 from __future__ import annotations
@@ -72,13 +74,15 @@ class TATDecoder(nn.Module):
         self.inp = nn.Linear(cfg.dim, cfg.dim)
         self.blocks = nn.ModuleList(_Block(cfg, s, up=True) for s in reversed(cfg.strides))
         self.out = mlp(cfg.dim, cfg.dim, 9)
+        self.codes_to_joints = cfg.codes_to_joints
         self.register_buffer("identity", IDENTITY, persistent=False)
         self.register_buffer("scale", THETA_SCALE, persistent=False)
 
     def forward(self, zq, h, mask):
         # zq (B, T/r, d), h (B, J, do) of the TARGET skeleton, mask (B, J) -> (B, T, J, 9)
-        x = self.skel(h).unsqueeze(1) + torch.zeros_like(zq[:, :, None, :1])  # (B, T/r, J, d)
-        x = torch.cat([x, self.inp(zq).unsqueeze(2)], 2)  # the virtual joint last
+        v = self.inp(zq).unsqueeze(2)  # (B, T/r, 1, d)
+        x = self.skel(h).unsqueeze(1) + (v if self.codes_to_joints else torch.zeros_like(v))
+        x = torch.cat([x, v], 2)  # (B, T/r, J+1, d), the virtual joint last
         m = torch.cat([mask, torch.ones_like(mask[:, :1])], 1)
         for blk in self.blocks:
             for layer in blk.joints:

@@ -43,10 +43,7 @@ fn prepare(path: &Path, text: &mut TextEncoder) -> Result<Prepared> {
 }
 
 fn write_json(value: &impl serde::Serialize, output: &Path) -> Result<()> {
-    let tmp = output.with_extension("json.tmp");
-    std::fs::write(&tmp, serde_json::to_string_pretty(value)? + "\n")
-        .with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, output).with_context(|| format!("writing {}", output.display()))
+    Ok(uvu::build::write_json(output, value)?)
 }
 
 pub fn tokenize(input: &Path, output: &Path, args: &ModelArgs) -> Result<()> {
@@ -144,8 +141,7 @@ pub fn eval(a: &EvalArgs) -> Result<()> {
     for dir in &models {
         let mut workers = Tokenizer::workers(dir, a.threads)?;
         let advance = |n: usize| bar.advance(n as u64);
-        let mut entry =
-            uvu::eval::model_metrics(&mut workers, &set, &mut space, &opts, &advance)?;
+        let mut entry = uvu::eval::model_metrics(&mut workers, &set, &mut space, &opts, &advance)?;
         if let Some(aug) = &aug {
             entry["transfer"] = uvu::eval::transfer_metrics(&mut workers[0], &set, aug)?;
         }

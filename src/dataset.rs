@@ -115,9 +115,8 @@ pub fn stats(data: &Path) -> Result<Stats, BuildError> {
 #[must_use]
 pub fn clip_of(row: &MotionRow, s: &SkeletonRow) -> Clip {
     let j = s.parents.len();
-    let vec3 =
-        |v: &[f32], i: usize| DVec3::new(v[3 * i].into(), v[3 * i + 1].into(), v[3 * i + 2].into());
-    let offsets: Vec<DVec3> = (0..j).map(|i| vec3(&s.offsets, i)).collect();
+    let (parents, offsets) = s.geometry();
+    let end_offsets = crate::shards::vec3s(&s.end_site_offsets);
     let theta = Theta {
         frames: row.frames as usize,
         joints: j,
@@ -128,7 +127,7 @@ pub fn clip_of(row: &MotionRow, s: &SkeletonRow) -> Clip {
         names: s.names.clone(),
         canonical: s.canonical_names.clone(),
         unmapped: Vec::new(),
-        parents: s.parents.iter().map(|&p| usize::try_from(p).ok()).collect(),
+        parents,
         offsets,
         orders: s
             .rotation_orders
@@ -146,7 +145,7 @@ pub fn clip_of(row: &MotionRow, s: &SkeletonRow) -> Clip {
             .enumerate()
             .map(|(i, &p)| EndSite {
                 parent: p as usize,
-                offset: vec3(&s.end_site_offsets, i),
+                offset: end_offsets[i],
             })
             .collect(),
         moving: Vec::new(),

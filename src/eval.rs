@@ -81,17 +81,6 @@ pub fn skeleton_input(s: &SkeletonRow, embed: &HashMap<String, Vec<f32>>) -> Ske
     }
 }
 
-/// A skeleton row's parents and offsets as forward kinematics takes them.
-fn geometry(s: &SkeletonRow) -> (Vec<Option<usize>>, Vec<DVec3>) {
-    let parents = s.parents.iter().map(|&p| usize::try_from(p).ok()).collect();
-    let offsets = s
-        .offsets
-        .chunks_exact(3)
-        .map(|o| DVec3::new(o[0].into(), o[1].into(), o[2].into()))
-        .collect();
-    (parents, offsets)
-}
-
 /// MiniLM embeddings of every distinct text.
 pub fn embed_all(
     text: &mut TextEncoder,
@@ -232,7 +221,12 @@ pub fn reconstruct_all(
             .collect()
     });
     let mut out: Vec<Option<Theta>> = (0..set.clips.len()).map(|_| None).collect();
-    for (i, theta) in done.into_iter().collect::<Result<Vec<_>, _>>()?.into_iter().flatten() {
+    for (i, theta) in done
+        .into_iter()
+        .collect::<Result<Vec<_>, _>>()?
+        .into_iter()
+        .flatten()
+    {
         out[i] = Some(theta);
     }
     Ok(out)
@@ -385,7 +379,7 @@ pub fn model_metrics(
                 .map(|&i| {
                     let c = &set.clips[i];
                     let s = &set.skeletons[c.skeleton];
-                    let (parents, offsets) = geometry(s);
+                    let (parents, offsets) = s.geometry();
                     metrics::motion_errors(&parents, &offsets, &c.theta, recon[i].as_ref().unwrap())
                 })
                 .collect();
@@ -727,7 +721,7 @@ pub fn transfer_metrics(
             ..v.theta.clone()
         };
         let sk = &aug.skeletons[v.skeleton];
-        let (parents, offsets) = geometry(sk);
+        let (parents, offsets) = sk.geometry();
         let start = v.theta.start_position;
         let a = metrics::positions(&parents, &offsets, &v.theta, start, true);
         let b = metrics::positions(&parents, &offsets, &pred, start, true);

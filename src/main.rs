@@ -682,20 +682,7 @@ fn read(path: &Path, fps: Option<f64>, take: Option<&str>) -> Result<(Vec<Take>,
         }
     }
     let takes = ingest::read_path(path, fps)?;
-    let chosen = match take {
-        None => 0,
-        Some(name) => takes
-            .iter()
-            .position(|t| t.name.as_deref() == Some(name))
-            .with_context(|| {
-                let names: Vec<&str> = takes.iter().filter_map(|t| t.name.as_deref()).collect();
-                format!(
-                    "{}: no take {name:?}; the takes are {}",
-                    path.display(),
-                    names.join(", ")
-                )
-            })?,
-    };
+    let chosen = ingest::choose_take(path, &takes, take).map_err(anyhow::Error::msg)?;
     Ok((takes, chosen))
 }
 

@@ -45,18 +45,9 @@ pub fn prepare(
     take: Option<&str>,
     text: &mut TextEncoder,
 ) -> Result<Prepared, TokenizeError> {
-    let takes = ingest::read_path(path, None)?;
-    let chosen = match take {
-        None => takes.into_iter().next(),
-        Some(name) => takes.into_iter().find(|t| t.name.as_deref() == Some(name)),
-    }
-    .ok_or_else(|| {
-        TokenizeError::Invalid(format!(
-            "{}: no take {}",
-            path.display(),
-            take.unwrap_or("at all")
-        ))
-    })?;
+    let mut takes = ingest::read_path(path, None)?;
+    let chosen =
+        takes.swap_remove(ingest::choose_take(path, &takes, take).map_err(TokenizeError::Invalid)?);
     let pipeline = LoadedPipeline::builtin().pipeline;
     let mut clip = Clip::from_motion(&chosen.motion);
     clean::run(&mut clip, &pipeline).map_err(|(stage, why)| {

@@ -403,7 +403,8 @@ fn build_chunk(
     write_json(&dir.join("done.json"), &done)
 }
 
-pub(crate) fn write_json(path: &Path, value: &impl Serialize) -> Result<(), BuildError> {
+/// Writes `value` as pretty JSON to `path` atomically (a temporary file, then a rename).
+pub fn write_json(path: &Path, value: &impl Serialize) -> Result<(), BuildError> {
     let tmp = path.with_extension("json.tmp");
     let text = serde_json::to_string_pretty(value).expect("serializable") + "\n";
     std::fs::write(&tmp, text).map_err(io_err(&tmp))?;
@@ -523,9 +524,9 @@ pub fn merge(data: &[PathBuf], out: &Path) -> Result<Summary, BuildError> {
     if !summary.unmapped_names.is_empty()
         && let Err(e) = crate::clean::names_pass::nearest("Hips")
     {
-        summary
-            .warnings
-            .push(format!("names: no nearest-neighbour fallback for unmapped names: {e}"));
+        summary.warnings.push(format!(
+            "names: no nearest-neighbour fallback for unmapped names: {e}"
+        ));
     }
     shards::write_skeletons(&out.join("skeletons.parquet"), &skeletons)?;
     shards::write_rejects(&out.join("rejects.parquet"), &rejects)?;

@@ -92,7 +92,11 @@ pub fn nearest(raw: &str) -> Result<Option<Nearest>, String> {
         };
         load().map(Mutex::new).map_err(|e| e.to_string())
     });
-    let mut space = space.as_ref().map_err(Clone::clone)?.lock().map_err(|e| e.to_string())?;
+    let mut space = space
+        .as_ref()
+        .map_err(Clone::clone)?
+        .lock()
+        .map_err(|e| e.to_string())?;
     if let Some(answer) = space.answers.get(raw) {
         return Ok(answer.clone());
     }
@@ -145,11 +149,17 @@ mod tests {
             return;
         }
         let n = nearest("mixamorig:LeftFingerTip2").unwrap().unwrap();
-        assert_eq!((n.name.as_str(), n.phrase.as_str()), ("LeftFinger2", "finger"));
+        assert_eq!(
+            (n.name.as_str(), n.phrase.as_str()),
+            ("LeftFinger2", "finger")
+        );
         assert!(n.similarity > 0.82, "{n:?}");
         // A tail takes no side: the Labrador's side strap finds only sided parts, far off.
         let strap = nearest("Dog_LeftTail001").unwrap().unwrap();
-        assert!(strap.name.starts_with("Left") && strap.similarity < 0.6, "{strap:?}");
+        assert!(
+            strap.name.starts_with("Left") && strap.similarity < 0.6,
+            "{strap:?}"
+        );
         let armor = nearest("Dog_LeftArmor001").unwrap().unwrap();
         assert!(armor.similarity < 0.82, "{armor:?}");
         assert_eq!(nearest("LeftRight").unwrap(), None); // both sides: nothing to read
@@ -161,14 +171,19 @@ mod tests {
             return;
         }
         let mut clip = crate::clean::clip::tests::moving_clip();
-        clip.names = ["Hips", "Spine", "FingerTip", "Dog_LeftArmor001"].map(String::from).to_vec();
+        clip.names = ["Hips", "Spine", "FingerTip", "Dog_LeftArmor001"]
+            .map(String::from)
+            .to_vec();
         let mut pipeline = crate::pipeline::LoadedPipeline::builtin().pipeline;
         Names.run(&mut clip, &pipeline).unwrap();
         assert_eq!(clip.canonical, ["Hips", "Spine", "Finger", "LeftArmor001"]);
         assert_eq!(clip.unmapped, [3]);
         pipeline.names.nearest_min_similarity = 1.5; // off
         Names.run(&mut clip, &pipeline).unwrap();
-        assert_eq!(clip.canonical, ["Hips", "Spine", "FingerTip", "LeftArmor001"]);
+        assert_eq!(
+            clip.canonical,
+            ["Hips", "Spine", "FingerTip", "LeftArmor001"]
+        );
         assert_eq!(clip.unmapped, [2, 3]);
     }
 }

@@ -95,6 +95,28 @@ impl IngestError {
     }
 }
 
+/// The index in `takes` (read from `path`) of the take called `name`, or of the first
+/// when `name` is None; else a message naming the file and listing its takes.
+pub fn choose_take(path: &Path, takes: &[Take], name: Option<&str>) -> Result<usize, String> {
+    let found = match name {
+        None => (!takes.is_empty()).then_some(0),
+        Some(name) => takes.iter().position(|t| t.name.as_deref() == Some(name)),
+    };
+    found.ok_or_else(|| {
+        let names: Vec<&str> = takes.iter().filter_map(|t| t.name.as_deref()).collect();
+        format!(
+            "{}: no take {}; the takes are: {}",
+            path.display(),
+            name.map_or("at all".into(), |n| format!("{n:?}")),
+            if names.is_empty() {
+                "none".into()
+            } else {
+                names.join(", ")
+            }
+        )
+    })
+}
+
 /// Reads every take of the file at `path` (see the module doc for `fps`).
 pub fn read_path(path: &Path, fps: Option<f64>) -> Result<Vec<Take>, IngestError> {
     let bytes = std::fs::read(path).map_err(|err| IngestError::Io {

@@ -61,6 +61,27 @@ pub struct SkeletonRow {
     pub name_embeddings: Vec<f32>,
 }
 
+/// Flattened `x, y, z` floats as vectors.
+#[must_use]
+pub fn vec3s(flat: &[f32]) -> Vec<glam::DVec3> {
+    flat.chunks_exact(3)
+        .map(|o| glam::DVec3::new(o[0].into(), o[1].into(), o[2].into()))
+        .collect()
+}
+
+impl SkeletonRow {
+    /// Parents (`None` for the root) and rest offsets as forward kinematics takes them.
+    #[must_use]
+    pub fn geometry(&self) -> (Vec<Option<usize>>, Vec<glam::DVec3>) {
+        let parents = self
+            .parents
+            .iter()
+            .map(|&p| usize::try_from(p).ok())
+            .collect();
+        (parents, vec3s(&self.offsets))
+    }
+}
+
 /// An input that did not become a clip: a row of `rejects.parquet`.
 #[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord)]
 pub struct RejectRow {

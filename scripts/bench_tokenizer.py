@@ -5,7 +5,9 @@ same model in PyTorch eager (fp32), on the same clips, in one script; and an int
     .venv/bin/python scripts/bench_tokenizer.py --model models/nec-rvq6 --data DIR \
         [--split test] [--threads 2] [--uvu target/debug/uvu] [--json OUT]
 
-Both sides see the dataset's clips of the split in batches of one skeleton and one length
+Rust runs `uvu eval --threads N` (N single-threaded ONNX Runtime copies of the tokenizer,
+taking batches side by side); PyTorch runs with N intra-op threads. Both sides see the
+dataset's clips of the split in batches of one skeleton and one length
 (up to 32 clips, T padded to a multiple of r by repeating the last frame), as `uvu eval`
 batches them; frames/s counts the clips' own frames. The figures are ratios measured in
 this one run, on this machine.

@@ -195,8 +195,9 @@ fn samples_dataset(dir: &Path) -> PathBuf {
     ds
 }
 
-/// `uvu eval` of both shipped tokenizers on every clip of `ds`, 3 repeats.
-fn eval_both(ds: &Path, out: &Path) -> std::process::Output {
+/// `uvu eval` of both shipped tokenizers on every clip of `ds`, 3 repeats, `threads`
+/// tokenizer copies side by side.
+fn eval_both(ds: &Path, out: &Path, threads: &str) -> std::process::Output {
     let (nec, zeropad) = (model("nec-rvq6"), model("zeropad-rvq6"));
     uvu(&[
         "eval",
@@ -212,6 +213,8 @@ fn eval_both(ds: &Path, out: &Path) -> std::process::Output {
         s(out),
         "--repeats",
         "3",
+        "--threads",
+        threads,
     ])
 }
 
@@ -220,7 +223,7 @@ fn eval_writes_metrics_json_and_check_catches_a_regression() {
     let dir = tempfile::tempdir().unwrap();
     let ds = samples_dataset(dir.path());
     let metrics = dir.path().join("metrics.json");
-    let out = eval_both(&ds, &metrics);
+    let out = eval_both(&ds, &metrics, "2");
     let table = String::from_utf8(out.stdout).unwrap();
     assert!(table.starts_with("| model |"), "{table}");
     assert!(table.contains("| nec-rvq6 |") && table.contains("| zeropad-rvq6 |"));
@@ -239,9 +242,10 @@ fn eval_writes_metrics_json_and_check_catches_a_regression() {
         assert!(entry["r_precision"].is_null() && entry["fid"].is_null());
         assert!(entry["note"].as_str().unwrap().contains("32"));
     }
-    // The same run again is deterministic, and checks clean against itself.
+    // The same run again, with one tokenizer instead of two side by side, gives the same
+    // figures, and checks clean against the first.
     let again = dir.path().join("again.json");
-    eval_both(&ds, &again);
+    eval_both(&ds, &again, "1");
     let untimed = |v: &Value| -> Vec<Value> {
         let mut models = v["models"].as_array().unwrap().clone();
         for m in &mut models {

@@ -192,7 +192,7 @@ pub struct NameRules {
     exact: HashMap<String, String>,
     center: HashMap<String, String>,
     sided: HashMap<String, String>,
-    /// Every (part, phrase as written, sided) of [center] and [sided], for the
+    /// Every (part, phrase as written, sided) of `[center]` and `[sided]`, for the
     /// nearest-neighbour fallback.
     phrases: Vec<(String, String, bool)>,
     neighbours: Vec<Neighbour>,
@@ -395,7 +395,7 @@ impl NameRules {
         })
     }
 
-    /// Every phrase of the [center] and [sided] tables: (part, phrase, sided).
+    /// Every phrase of the `[center]` and `[sided]` tables: (part, phrase, sided).
     #[must_use]
     pub fn phrases(&self) -> &[(String, String, bool)] {
         &self.phrases

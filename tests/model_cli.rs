@@ -440,3 +440,41 @@ fn uvu_device_picks_cpu_here_and_refuses_what_it_cannot_do() {
         );
     }
 }
+
+#[test]
+fn build_maps_what_the_rules_cannot_by_the_nearest_phrase() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("in");
+    std::fs::create_dir(&input).unwrap();
+    let text = std::fs::read_to_string(sample(WALK)).unwrap();
+    let renamed = text
+        .replace("JOINT LeftHandIndex1", "JOINT LeftFingerTip")
+        .replace("JOINT RThumb", "JOINT RightArmor");
+    std::fs::write(input.join("walk.bvh"), renamed).unwrap();
+    let ds = dir.path().join("ds");
+    uvu(&[
+        "build",
+        "--source",
+        "bvh",
+        "--input",
+        s(&input),
+        "--out",
+        s(&ds),
+        "--json",
+    ]);
+    let manifest = json_of(&ds.join("manifest.json"));
+    let tip = &manifest["nearest_names"]["LeftFingerTip"];
+    assert_eq!(
+        (&tip["name"], &tip["phrase"]),
+        (&"LeftFinger".into(), &"finger".into()),
+        "{manifest}"
+    );
+    assert!(tip["similarity"].as_f64().unwrap() >= 0.82);
+    assert_eq!(
+        manifest["unmapped_names"],
+        serde_json::json!({"RightArmor": 1})
+    );
+    let skeletons = common::skeletons(&ds);
+    let names = &skeletons.values().next().unwrap().canonical_names;
+    assert!(names.iter().any(|n| n == "LeftFinger") && names.iter().any(|n| n == "RightArmor"));
+}

@@ -29,7 +29,7 @@ impl Pass for Names {
          for one body part.\n\
          Example: `mixamorig:LeftUpLeg`, `lThigh` and `Bip01_L_Thigh` all become `LeftThigh` \
          by the rules; `LeftFingerTip` becomes `LeftFinger` by its nearest phrase \
-         (`finger`, 0.83); `Dog_LeftArmor001` stays unmapped (best: `chest`, 0.54)."
+         (`finger`, 0.83); `Dog_LeftArmor001` stays unmapped (a sided name, so sided parts only: best `shoulder`, 0.41)."
     }
 
     fn run(&self, clip: &mut Clip, pipeline: &Pipeline) -> Result<PassReport, Rejected> {

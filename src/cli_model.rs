@@ -42,14 +42,13 @@ fn prepare(path: &Path, text: &mut TextEncoder) -> Result<Prepared> {
     Ok(tokenize::prepare(path, None, text)?)
 }
 
-fn write_json(value: &impl serde::Serialize, output: &Path) -> Result<()> {
-    Ok(uvu::build::write_json(output, value)?)
-}
-
 pub fn tokenize(input: &Path, output: &Path, args: &ModelArgs) -> Result<()> {
     let mut model = args.load()?;
     let p = prepare(input, &mut text_encoder(args.threads)?)?;
-    write_json(&tokenize::tokenize(&mut model, &p)?, output)
+    Ok(uvu::build::write_json(
+        output,
+        &tokenize::tokenize(&mut model, &p)?,
+    )?)
 }
 
 pub fn decode(codes: &Path, skeleton: &Path, output: &Path, args: &ModelArgs) -> Result<()> {
@@ -158,7 +157,7 @@ pub fn eval(a: &EvalArgs) -> Result<()> {
         "split": a.split,
         "evaluator": space.as_ref().map(|s| s.evaluator.info.name.clone()),
     });
-    write_json(&metrics, &a.output)?;
+    uvu::build::write_json(&a.output, &metrics)?;
     print!("{}", uvu::eval::table(&metrics, &a.table));
     if aug.is_some() {
         for m in metrics["models"].as_array().into_iter().flatten() {

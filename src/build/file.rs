@@ -20,7 +20,7 @@ pub struct FileResult {
     pub skeletons: Vec<SkeletonRow>,
     pub rejects: Vec<RejectRow>,
     pub tail_frames_dropped: u64,
-    /// Raw names the name rules could not map.
+    /// Raw names neither the name rules nor their nearest-neighbour fallback could map.
     pub unmapped: Vec<String>,
     /// Raw names the rules could not map that took their nearest vocabulary phrase.
     pub nearest: Vec<String>,

@@ -522,7 +522,7 @@ pub fn merge(data: &[PathBuf], out: &Path) -> Result<Summary, BuildError> {
     let mut skeletons: Vec<SkeletonRow> = skeletons.into_values().collect();
     embed_names_or_warn(&mut skeletons, &mut summary);
     if !summary.unmapped_names.is_empty()
-        && let Err(e) = crate::clean::names_pass::nearest("Hips")
+        && let Err(e) = crate::clean::names_pass::available()
     {
         summary.warnings.push(format!(
             "names: no nearest-neighbour fallback for unmapped names: {e}"

@@ -207,7 +207,21 @@ struct Reading<'r> {
     end: bool,
 }
 
-impl Reading<'_> {
+impl<'r> Reading<'r> {
+    /// The reading, or `None` where the raw number would clash with the part's own
+    /// (`UpperBack2`: `Spine1` already has one).
+    fn of(side: Option<Side>, part: &'r str, number: Option<u32>, end: bool) -> Option<Self> {
+        if number.is_some() && part.ends_with(|c: char| c.is_ascii_digit()) {
+            return None;
+        }
+        Some(Reading {
+            side,
+            part,
+            number,
+            end,
+        })
+    }
+
     fn name(&self) -> String {
         let mut out = String::from(self.side.map_or("", Side::name));
         out.push_str(self.part);
@@ -587,16 +601,7 @@ impl NameRules {
                 None => return None,
             },
         };
-        let number = w.numbers.first().copied();
-        if number.is_some() && part.ends_with(|c: char| c.is_ascii_digit()) {
-            return None; // `UpperBack2`: the table's number and the raw one would clash
-        }
-        Some(Reading {
-            side,
-            part,
-            number,
-            end: w.end,
-        })
+        Reading::of(side, part, w.numbers.first().copied(), w.end)
     }
 
     /// `lfemur` -> (Left, `Thigh`): a side word in front of a sided phrase.
@@ -623,16 +628,7 @@ impl Unread {
     /// the rules write them), or `None` where the number would clash with the part's own.
     #[must_use]
     pub fn name(&self, part: &str) -> Option<String> {
-        if self.number.is_some() && part.ends_with(|c: char| c.is_ascii_digit()) {
-            return None;
-        }
-        let reading = Reading {
-            side: self.side,
-            part,
-            number: self.number,
-            end: self.end,
-        };
-        Some(reading.name())
+        Reading::of(self.side, part, self.number, self.end).map(|r| r.name())
     }
 }
 

@@ -69,34 +69,43 @@ struct Space {
     answers: HashMap<String, Option<Nearest>>,
 }
 
+/// The process's [`Space`], loaded on first use; why not where the text encoder cannot be
+/// loaded (see `bash scripts/setup-python.sh`).
+fn space() -> Result<&'static Mutex<Space>, String> {
+    static SPACE: OnceLock<Result<Mutex<Space>, String>> = OnceLock::new();
+    SPACE
+        .get_or_init(|| {
+            let load = || -> Result<Space, crate::model::ModelError> {
+                let mut encoder = TextEncoder::load(&crate::model::text::default_dir(), 1)?;
+                let texts: Vec<&str> = NameRules::builtin()
+                    .phrases()
+                    .iter()
+                    .map(|(_, p, _)| p.as_str())
+                    .collect();
+                let phrases = encoder.encode(&texts)?;
+                Ok(Space {
+                    encoder,
+                    phrases,
+                    answers: HashMap::new(),
+                })
+            };
+            load().map(Mutex::new).map_err(|e| e.to_string())
+        })
+        .as_ref()
+        .map_err(Clone::clone)
+}
+
+/// Whether the fallback can run: why not where the text encoder cannot be loaded.
+pub fn available() -> Result<(), String> {
+    space().map(|_| ())
+}
+
 /// The nearest vocabulary phrase of `raw` (a name the rules cannot map) among those whose
 /// side fits (a sided name: sided parts; a name without a side: any), with the canonical
 /// name it would give; `None` when nothing fits. Deterministic and cached per process; an
-/// error when the text encoder cannot be loaded (see `bash scripts/setup-python.sh`).
+/// error when the text encoder cannot be loaded.
 pub fn nearest(raw: &str) -> Result<Option<Nearest>, String> {
-    static SPACE: OnceLock<Result<Mutex<Space>, String>> = OnceLock::new();
-    let space = SPACE.get_or_init(|| {
-        let load = || -> Result<Space, crate::model::ModelError> {
-            let mut encoder = TextEncoder::load(&crate::model::text::default_dir(), 1)?;
-            let texts: Vec<&str> = NameRules::builtin()
-                .phrases()
-                .iter()
-                .map(|(_, p, _)| p.as_str())
-                .collect();
-            let phrases = encoder.encode(&texts)?;
-            Ok(Space {
-                encoder,
-                phrases,
-                answers: HashMap::new(),
-            })
-        };
-        load().map(Mutex::new).map_err(|e| e.to_string())
-    });
-    let mut space = space
-        .as_ref()
-        .map_err(Clone::clone)?
-        .lock()
-        .map_err(|e| e.to_string())?;
+    let mut space = space()?.lock().map_err(|e| e.to_string())?;
     if let Some(answer) = space.answers.get(raw) {
         return Ok(answer.clone());
     }
@@ -136,7 +145,7 @@ mod tests {
 
     /// Skips (with a note) where the text encoder has not been exported.
     fn encoder_present() -> bool {
-        let ok = nearest("Hips").is_ok();
+        let ok = available().is_ok();
         if !ok {
             eprintln!("skipped: no text encoder (bash scripts/setup-python.sh)");
         }

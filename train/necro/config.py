@@ -71,6 +71,14 @@ class TATConfig:
     # as the encoder adds Proj(h_j) to each joint's MLP(Theta); without it only the virtual
     # joint carries the code and the joints read it through attention alone.
     codes_to_joints: bool = False
+    # Encoder, the mirror of codes_to_joints: the virtual joint starts at every frame as
+    # `pool_queries` attention-weighted sums of the joint tokens (full width each, not split
+    # into heads), concatenated and projected to dim; 0 = a learned constant, as before.
+    pool_queries: int = 0
+    # The root (joint 0) gets its own input MLP in the encoder and its own output MLP in the
+    # decoder: its row (displacement + global orientation, any heading) is unlike the local
+    # rotations of the other joints, which share one MLP each way.
+    root_head: bool = False
 
     def __post_init__(self):
         if len(self.strides) != self.blocks:
@@ -81,6 +89,8 @@ class TATConfig:
             raise ValueError(f"tat.dim {self.dim} is not a multiple of tat.heads {self.heads}")
         if self.window % self.downsample:
             raise ValueError(f"tat.window {self.window} is not a multiple of {self.downsample}")
+        if self.pool_queries < 0:
+            raise ValueError(f"tat.pool_queries {self.pool_queries} is negative")
 
     @property
     def downsample(self) -> int:
@@ -189,6 +199,8 @@ def _paper_tat() -> TATConfig:
         strides=[2, 2, 1],
         window=64,
         codes_to_joints=True,
+        pool_queries=8,
+        root_head=True,
     )
 
 
@@ -222,7 +234,7 @@ def _small(kind: str, name: str, qtype: str = "rvq", depth: int = 6) -> RunConfi
         name=name,
         kind=kind,
         rest_pose_prob=_rest_pose_prob(kind),
-        tat=TATConfig(codes_to_joints=True),
+        tat=TATConfig(codes_to_joints=True, pool_queries=8, root_head=True),
         quantizer=QuantizerConfig(type=qtype, depth=depth, codebook_size=512),
         # Sized for at most 60 minutes on the 2-core CPU with --threads 1 (the shipped NEC:
         # 600 OwO + 1800 TAT steps in 30 minutes; the evaluator ~4x faster per step).

@@ -7,7 +7,10 @@ virtual joint's sequence (B, T/r, d) is quantized (VQ or RVQ). The decoder mirro
 TARGET skeleton's OwO embeddings at every (downsampled) frame plus the quantized virtual
 joint, transformer over joints then upsampling + ResNet1D over time, and an MLP to Theta.
 With `codes_to_joints` (the named configs) each joint token also starts with the code
-vector, X_tj = Proj(h_j) + Lin(zq_t), the mirror of the encoder's input sum.
+vector, X_tj = Proj(h_j) + Lin(zq_t), the mirror of the encoder's input sum; with
+`pool_queries` (the named configs) the encoder's virtual joint starts as a learned pooling of
+the joint tokens, the mirror of that broadcast; with `root_head` the root's row has its
+own input and output MLPs.
 """
 
 from __future__ import annotations
@@ -40,26 +43,59 @@ class _Block(nn.Module):
         )
 
 
-def _with_virtual(x, token, mask):
-    v = token + torch.zeros_like(x[:, :, :1])  # (B, T, 1, d); broadcasts, no frozen sizes
+def _with_virtual(x, v, mask):
+    """x (B, T, J, d) + the virtual joint v (B, T, 1, d) -> (B, T, J+1, d) and its mask."""
     m = torch.cat([mask, torch.ones_like(mask[:, :1])], 1)
     return torch.cat([x, v], 2), m
+
+
+def _root_apart(fn, root_fn, x):
+    """fn over the joints of x (B, T, J, C), root_fn (when given) over the root, joint 0."""
+    y = fn(x)
+    if root_fn is None:
+        return y
+    return torch.cat([root_fn(x[:, :, :1]), y[:, :, 1:]], 2)
+
+
+class _Pool(nn.Module):
+    """K learned queries, each an attention-weighted sum of the (unmasked) joint tokens at
+    every frame; the K sums are concatenated and projected: (B, T, J, d) -> (B, T, 1, d).
+    Like the zero-pad baseline's first layer, which maps every joint's channels by its own
+    weights, it lets the virtual joint take each joint's features by what the joint is."""
+
+    def __init__(self, dim: int, queries: int):
+        super().__init__()
+        self.q = nn.Parameter(torch.randn(queries, dim) * dim**-0.5)
+        self.key = nn.Linear(dim, dim)
+        self.out = nn.Linear(queries * dim, dim)
+
+    def forward(self, x, mask):
+        logits = torch.einsum("btjc,kc->btkj", self.key(x), self.q)
+        logits = logits.masked_fill(~mask.view(mask.shape[0], 1, 1, -1), float("-inf"))
+        pooled = torch.einsum("btkj,btjc->btkc", logits.softmax(-1), x)  # (B, T, K, d)
+        return self.out(pooled.flatten(2)).unsqueeze(2)
 
 
 class TATEncoder(nn.Module):
     def __init__(self, cfg: TATConfig, owo_dim: int):
         super().__init__()
         self.inp = mlp(9, cfg.dim, cfg.dim)
+        self.inp_root = mlp(9, cfg.dim, cfg.dim) if cfg.root_head else None
         self.skel = nn.Linear(owo_dim, cfg.dim)
         self.virtual = nn.Parameter(torch.randn(cfg.dim) * 0.02)
+        self.pool = _Pool(cfg.dim, cfg.pool_queries) if cfg.pool_queries else None
         self.blocks = nn.ModuleList(_Block(cfg, s, up=False) for s in cfg.strides)
         self.out = nn.Linear(cfg.dim, cfg.dim)
         self.register_buffer("scale", THETA_SCALE, persistent=False)
 
     def forward(self, theta, h, mask):
         # theta (B, T, J, 9), h (B, J, do), mask (B, J) -> z (B, T/r, d)
-        x = self.inp(theta * self.scale) + self.skel(h).unsqueeze(1)  # (B, T, J, d)
-        x, m = _with_virtual(x, self.virtual, mask)  # (B, T, J+1, d)
+        x = _root_apart(self.inp, self.inp_root, theta * self.scale)
+        x = x + self.skel(h).unsqueeze(1)  # (B, T, J, d)
+        v = self.virtual + torch.zeros_like(x[:, :, :1])  # (B, T, 1, d); no frozen sizes
+        if self.pool is not None:
+            v = v + self.pool(x, mask)
+        x, m = _with_virtual(x, v, mask)  # (B, T, J+1, d)
         for blk in self.blocks:
             x = over_time(x, blk.time)
             for layer in blk.joints:
@@ -74,6 +110,7 @@ class TATDecoder(nn.Module):
         self.inp = nn.Linear(cfg.dim, cfg.dim)
         self.blocks = nn.ModuleList(_Block(cfg, s, up=True) for s in reversed(cfg.strides))
         self.out = mlp(cfg.dim, cfg.dim, 9)
+        self.out_root = mlp(cfg.dim, cfg.dim, 9) if cfg.root_head else None
         self.codes_to_joints = cfg.codes_to_joints
         self.register_buffer("identity", IDENTITY, persistent=False)
         self.register_buffer("scale", THETA_SCALE, persistent=False)
@@ -82,15 +119,14 @@ class TATDecoder(nn.Module):
         # zq (B, T/r, d), h (B, J, do) of the TARGET skeleton, mask (B, J) -> (B, T, J, 9)
         v = self.inp(zq).unsqueeze(2)  # (B, T/r, 1, d)
         x = self.skel(h).unsqueeze(1) + (v if self.codes_to_joints else torch.zeros_like(v))
-        x = torch.cat([x, v], 2)  # (B, T/r, J+1, d), the virtual joint last
-        m = torch.cat([mask, torch.ones_like(mask[:, :1])], 1)
+        x, m = _with_virtual(x, v, mask)  # (B, T/r, J+1, d), the virtual joint last
         for blk in self.blocks:
             for layer in blk.joints:
                 x = over_joints(x, layer, m)
             x = over_time(x, blk.time)
         # Predicted as a change from the identity rotation (rot6D [1, 0, 0, 0, 1, 0]), so an
         # untrained decoder starts at the rest pose rather than at random rotations.
-        return self.out(x[:, :, :-1]) / self.scale + self.identity
+        return _root_apart(self.out, self.out_root, x[:, :, :-1]) / self.scale + self.identity
 
 
 class NEC(nn.Module):

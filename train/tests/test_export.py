@@ -19,7 +19,8 @@ def tiny(kind, qtype="rvq", depth=2):
         name=f"tiny-{kind}", kind=kind,
         owo=OwOConfig(dim=16, blocks=1, heads=2, edge_dim=8),
         tat=TATConfig(dim=16, blocks=2, conv_layers=1, transformer_layers=1, heads=2,
-                      strides=[2, 1], window=16),
+                      strides=[2, 1], window=16, codes_to_joints=True, pool_queries=2,
+                      root_head=True),
         quantizer=QuantizerConfig(type=qtype, depth=depth, codebook_size=8),
         evaluator=EvaluatorConfig(dim=16, hidden=16, transformer_layers=1, heads=2),
     )  # fmt: skip

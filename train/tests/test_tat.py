@@ -10,8 +10,9 @@ from necro.tat import NEC
 from necro.zeropad import ZeroPad
 
 TAT = TATConfig(
-    dim=16, blocks=2, conv_layers=1, transformer_layers=1, heads=2, strides=[2, 2], window=16
-)
+    dim=16, blocks=2, conv_layers=1, transformer_layers=1, heads=2, strides=[2, 2], window=16,
+    codes_to_joints=True, pool_queries=2, root_head=True,
+)  # fmt: skip
 OWO = OwOConfig(dim=16, blocks=1, heads=2, edge_dim=8)
 
 

@@ -223,17 +223,19 @@ def named(name: str) -> RunConfig:
     return NAMES[name]()
 
 
-def _rest_pose_prob(kind: str) -> float:
+def _rest_pose_prob(kind: str, paper: bool) -> float:
     # The zero-pad baseline sees no skeleton, so a randomized rest pose would give one
-    # motion many Thetas it cannot tell apart: it trains on the data as built.
-    return 0.0 if kind == "zeropad" else 0.5
+    # motion many Thetas it cannot tell apart: it trains on the data as built. The small
+    # NEC configs do too: with 0.5, 2600 TAT steps gave dev test MPJPE 0.241 (human) and
+    # 0.323 (quadruped) instead of 0.193 and 0.270 (runs/ablation; train/README.md).
+    return 0.5 if paper and kind != "zeropad" else 0.0
 
 
 def _small(kind: str, name: str, qtype: str = "rvq", depth: int = 6) -> RunConfig:
     return RunConfig(
         name=name,
         kind=kind,
-        rest_pose_prob=_rest_pose_prob(kind),
+        rest_pose_prob=_rest_pose_prob(kind, paper=False),
         tat=TATConfig(codes_to_joints=True, pool_queries=8, root_head=True),
         quantizer=QuantizerConfig(type=qtype, depth=depth, codebook_size=512),
         # Sized for at most 60 minutes on the 2-core CPU with --threads 1 (the shipped NEC:
@@ -253,7 +255,7 @@ def _paper(kind: str, name: str, qtype: str = "rvq", depth: int = 6) -> RunConfi
     return RunConfig(
         name=name,
         kind=kind,
-        rest_pose_prob=_rest_pose_prob(kind),
+        rest_pose_prob=_rest_pose_prob(kind, paper=True),
         owo=_paper_owo(),
         tat=_paper_tat(),
         quantizer=QuantizerConfig(type=qtype, depth=depth, codebook_size=1024),

@@ -227,7 +227,7 @@ def _rest_pose_prob(kind: str, paper: bool) -> float:
     # The zero-pad baseline sees no skeleton, so a randomized rest pose would give one
     # motion many Thetas it cannot tell apart: it trains on the data as built. The small
     # NEC configs do too: with 0.5, 2600 TAT steps gave dev test MPJPE 0.241 (human) and
-    # 0.323 (quadruped) instead of 0.193 and 0.270 (runs/ablation; train/README.md).
+    # 0.371 (quadruped) instead of 0.197 and 0.307 (models/nec-rvq6/card.md).
     return 0.5 if paper and kind != "zeropad" else 0.0
 
 

@@ -101,10 +101,11 @@ def clip_errors(out: torch.Tensor, theta: torch.Tensor, parents, offsets) -> dic
 @torch.no_grad()
 def tokenizer_report(model, clips, corpus) -> dict:
     """Reconstruction errors per subset on `clips` (each whole, cut to a multiple of the
-    downsampling), frame-weighted means."""
+    downsampling): means over all frames and joints of the subset, as `uvu eval`'s."""
     model = model.cpu().eval()
     r = model.downsample
     acc: dict[str, dict[str, float]] = {}
+    weights: dict[str, int] = {}  # frames x joints per subset
     for c in clips:
         t = c.frames // r * r
         if t < r:
@@ -127,11 +128,12 @@ def tokenizer_report(model, clips, corpus) -> dict:
         )
         a["clips"] += 1
         a["frames"] += t
+        weights[c.subset] = weights.get(c.subset, 0) + t * sk.joints
         for k, v in e.items():
-            a[k] += v * t
-    for a in acc.values():
+            a[k] += v * t * sk.joints
+    for subset, a in acc.items():
         for k in ("mpjpe", "mpjpe_nt", "geodist_deg"):
-            a[k] /= max(a["frames"], 1)
+            a[k] /= max(weights[subset], 1)
     return acc
 
 

@@ -239,7 +239,7 @@ def _small(kind: str, name: str, qtype: str = "rvq", depth: int = 6) -> RunConfi
         tat=TATConfig(codes_to_joints=True, pool_queries=8, root_head=True),
         quantizer=QuantizerConfig(type=qtype, depth=depth, codebook_size=512),
         # Sized for at most 60 minutes on the 2-core CPU with --threads 1 (the shipped NEC:
-        # 600 OwO + 1800 TAT steps in 30 minutes; the evaluator ~4x faster per step).
+        # 600 OwO + 2600 TAT steps in 44 minutes; the evaluator ~4x faster per step).
         optim=OptimConfig(
             iters=4000 if kind == "evaluator" else 2600,
             batch_size=16,

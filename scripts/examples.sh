@@ -3,13 +3,15 @@
 # dataset from them, print its tables, augment it (rest poses, mirror, topology), export a
 # cleaned and an augmented clip back to BVH, describe and convert each raw file (BVH, FBX,
 # GLB), then run the shipped tokenizer: tokenize, decode, transfer a walk onto the dog,
-# reconstruct, and evaluate both shipped tokenizers on the dataset. The model commands need
-# the Python side's ONNX Runtime and text encoder: scripts/setup-python.sh (idempotent;
-# about 15 minutes the first time) makes them. Everything goes to out/examples/.
+# reconstruct, and evaluate both shipped tokenizers on the dataset. The name embeddings of
+# the build and the model commands need the Python side's ONNX Runtime and text encoder:
+# scripts/setup-python.sh (idempotent) makes them first, while nothing else runs. Everything
+# goes to out/examples/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-cargo build --locked --quiet
+bash scripts/setup-python.sh
+cargo build --locked --quiet --bin uvu
 uvu=./target/debug/uvu
 out=out/examples
 rm -rf "$out"
@@ -25,7 +27,6 @@ for f in samples/*.bvh samples/*.fbx samples/*.glb; do
     $uvu info "$f" --json > "$out/raw/$name.json"
     $uvu convert "$f" -o "$out/raw/$name.bvh"
 done
-bash scripts/setup-python.sh
 walk=samples/cmu_02_01_walk.bvh
 dog=samples/labrador_walkrun_007_first120.bvh
 $uvu tokenize "$walk" -o "$out/walk.codes.json"

@@ -1,25 +1,38 @@
-//! UvU: the Unified BVH Universe. Reads raw motion, cleans it, and computes the
-//! NECromancer paper's features and metrics.
+//! UvU: the Unified BVH Universe. Reads raw motion, cleans it, augments it, writes
+//! Parquet datasets and evaluates motion tokenizers on them.
 //!
-//! Layout follows the stages: [`ingest`] reads files into a [`Motion`] (a [`Skeleton`]
-//! and its channel values); [`rotation`] and [`kinematics`] hold the geometry;
-//! [`features`] turns a motion into the paper's Theta and back.
+//! The modules are layers (ARCHITECTURE.md); each imports only from those above it in
+//! this list, and `scripts/check_layers.py` fails on an import that goes up:
+//! 1. core types: [`skeleton`], [`motion`], [`rotation`], [`kinematics`], [`features`],
+//!    [`progress`];
+//! 2. [`ingest`]: BVH, FBX, glTF/GLB and AMASS files to a [`Motion`];
+//! 3. [`clean`]: the pipeline file and the staged passes;
+//! 4. [`augment`]: rest-pose randomization, mirroring, topology variants of one clip;
+//! 5. `model` (feature `model`): ONNX Runtime sessions, the text encoder, the tokenizers;
+//! 6. `dataset` (feature `dataset`): shards, the build driver, merge, stats, export;
+//! 7. [`metrics`]: the metric math, and with feature `cli` the `uvu eval` driver;
+//! 8. `tokenize` (feature `dataset`): files through a tokenizer (tokenize, decode,
+//!    transfer, reconstruct);
+//! 9. the command line (`src/main.rs`, `src/cli/`).
+//!
+//! `--no-default-features` builds layers 1-4 (and the metric math) without polars, ort or
+//! tokenizers.
 
 pub mod augment;
-pub mod build;
 pub mod clean;
+#[cfg(feature = "dataset")]
 pub mod dataset;
-pub mod eval;
 pub mod features;
 pub mod ingest;
 pub mod kinematics;
 pub mod metrics;
+#[cfg(feature = "model")]
 pub mod model;
 pub mod motion;
-pub mod pipeline;
+pub mod progress;
 pub mod rotation;
-pub mod shards;
 pub mod skeleton;
+#[cfg(feature = "dataset")]
 pub mod tokenize;
 
 pub use motion::Motion;

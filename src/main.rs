@@ -10,10 +10,11 @@ use clap::{Parser, Subcommand};
 use serde_json::json;
 
 use indicatif::{ProgressBar, ProgressStyle};
-use polars::prelude as uvu_polars;
-use uvu::build::{self, BuildOptions, Progress};
+use uvu::clean::config::LoadedPipeline;
+use uvu::dataset::build::{self, BuildOptions};
+use uvu::dataset::{Cell, Table};
 use uvu::ingest::{self, Format, Take, bvh};
-use uvu::pipeline::LoadedPipeline;
+use uvu::progress::Progress;
 
 /// UvU: build, clean and evaluate the Unified BVH Universe of motion data.
 #[derive(Parser)]
@@ -23,9 +24,9 @@ struct Cli {
     command: Command,
 }
 
-mod cli_model;
+mod cli;
 
-use cli_model::ModelArgs;
+use cli::model::{self as cli_model, ModelArgs};
 
 #[derive(Subcommand)]
 enum Command {
@@ -373,7 +374,8 @@ fn run(cli: Cli) -> Result<()> {
                 .num_threads(jobs.unwrap_or(0))
                 .build()?;
             let bar = Bar::new(json, "clips");
-            let summary = pool.install(|| uvu::augment::augment(&data, &out, &opts, &bar))?;
+            let summary =
+                pool.install(|| uvu::dataset::augment::augment(&data, &out, &opts, &bar))?;
             bar.0.finish_and_clear();
             print_summary(&summary, json)
         }
@@ -549,79 +551,54 @@ fn stats(data: &Path, as_json: bool) -> Result<()> {
     Ok(())
 }
 
-/// A DataFrame as a list of JSON objects, one per row.
-fn table_json(df: &uvu_polars::DataFrame) -> serde_json::Value {
-    let names: Vec<String> = df
-        .get_column_names()
+/// A table as a list of JSON objects, one per row.
+fn table_json(t: &Table) -> serde_json::Value {
+    let rows: Vec<serde_json::Value> = t
+        .rows
         .iter()
-        .map(|n| n.to_string())
-        .collect();
-    let rows: Vec<serde_json::Value> = (0..df.height())
-        .map(|i| {
-            let mut row = serde_json::Map::new();
-            for (name, column) in names.iter().zip(df.columns()) {
-                let v = column
-                    .get(i)
-                    .map(any_to_json)
-                    .unwrap_or(serde_json::Value::Null);
-                row.insert(name.clone(), v);
+        .map(|row| {
+            let mut out = serde_json::Map::new();
+            for (name, cell) in t.columns.iter().zip(row) {
+                let v = match cell {
+                    Cell::Text(s) => s.clone().into(),
+                    Cell::Int(x) => (*x).into(),
+                    Cell::Float(x) => (*x).into(),
+                };
+                out.insert((*name).to_string(), v);
             }
-            serde_json::Value::Object(row)
+            serde_json::Value::Object(out)
         })
         .collect();
     serde_json::Value::Array(rows)
 }
 
-fn any_to_json(v: uvu_polars::AnyValue) -> serde_json::Value {
-    use uvu_polars::AnyValue as A;
-    match v {
-        A::Null => serde_json::Value::Null,
-        A::Float64(x) => x.into(),
-        A::Float32(x) => f64::from(x).into(),
-        A::Int64(x) => x.into(),
-        A::Int32(x) => x.into(),
-        A::UInt32(x) => x.into(),
-        A::UInt64(x) => x.into(),
-        other => other
-            .get_str()
-            .map_or_else(|| other.to_string(), str::to_string)
-            .into(),
-    }
-}
-
-/// A DataFrame as aligned text columns.
-fn table_text(df: &uvu_polars::DataFrame) -> String {
-    let names: Vec<String> = df
-        .get_column_names()
+/// A table as aligned text columns.
+fn table_text(t: &Table) -> String {
+    let cells: Vec<Vec<String>> = t
+        .rows
         .iter()
-        .map(|n| n.to_string())
-        .collect();
-    let cells: Vec<Vec<String>> = df
-        .columns()
-        .iter()
-        .map(|c| {
-            (0..df.height())
-                .map(|i| match c.get(i) {
-                    Ok(uvu_polars::AnyValue::Float64(x)) => format!("{x:.3}"),
-                    Ok(v) => v.get_str().map_or_else(|| v.to_string(), str::to_string),
-                    Err(_) => String::new(),
+        .map(|row| {
+            row.iter()
+                .map(|cell| match cell {
+                    Cell::Text(s) => s.clone(),
+                    Cell::Int(x) => x.to_string(),
+                    Cell::Float(x) => format!("{x:.3}"),
                 })
                 .collect()
         })
         .collect();
-    let widths: Vec<usize> = names
-        .iter()
-        .zip(&cells)
-        .map(|(n, c)| {
-            c.iter()
-                .map(String::len)
-                .chain([n.len()])
+    let widths: Vec<usize> = (0..t.columns.len())
+        .map(|c| {
+            cells
+                .iter()
+                .map(|row| row[c].len())
+                .chain([t.columns[c].len()])
                 .max()
                 .unwrap_or(0)
         })
         .collect();
     let mut out = String::new();
-    let line = |row: Vec<&str>, out: &mut String| {
+    let mut line = |row: &[&str]| {
         let parts: Vec<String> = row
             .iter()
             .zip(&widths)
@@ -631,9 +608,9 @@ fn table_text(df: &uvu_polars::DataFrame) -> String {
         out.push_str(&parts.join("  "));
         out.push('\n');
     };
-    line(names.iter().map(String::as_str).collect(), &mut out);
-    for i in 0..df.height() {
-        line(cells.iter().map(|c| c[i].as_str()).collect(), &mut out);
+    line(&t.columns);
+    for row in &cells {
+        line(&row.iter().map(String::as_str).collect::<Vec<_>>());
     }
     out
 }

@@ -8,16 +8,16 @@ use std::path::Path;
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
-use crate::build::{skeleton_row, theta_row};
+use crate::clean::config::LoadedPipeline;
 use crate::clean::{self, Clip};
-use crate::eval::{embed_all, skeleton_input};
+use crate::dataset::build::{skeleton_row, theta_row};
 use crate::features::Theta;
 use crate::ingest;
 use crate::metrics::{MotionErrors, motion_errors};
+use crate::model::text::{embed_all, nearest_names};
 use crate::model::tokenizer::pad_frames;
 use crate::model::{Codes, ModelError, SkeletonInput, TextEncoder, Tokenizer};
 use crate::motion::Motion;
-use crate::pipeline::LoadedPipeline;
 
 /// A motion file made ready for a model.
 pub struct Prepared {
@@ -50,7 +50,12 @@ pub fn prepare(
         takes.swap_remove(ingest::choose_take(path, &takes, take).map_err(TokenizeError::Invalid)?);
     let pipeline = LoadedPipeline::builtin().pipeline;
     let mut clip = Clip::from_motion(&chosen.motion);
-    clean::run(&mut clip, &pipeline).map_err(|(stage, why)| {
+    let nearest = nearest_names();
+    clean::run(
+        &mut clip,
+        &clean::Context::new(&pipeline).with_nearest(&nearest),
+    )
+    .map_err(|(stage, why)| {
         TokenizeError::Invalid(format!(
             "{}: rejected by {stage}: {}",
             path.display(),
@@ -67,7 +72,7 @@ pub fn prepare(
             values,
             start_position: DVec3::from_array(start),
         },
-        input: skeleton_input(&row, &embed),
+        input: row.input(&embed),
         clip,
     })
 }

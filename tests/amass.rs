@@ -224,7 +224,7 @@ fn humanml3d_folder() -> Option<Folder> {
     // A small window, so that one clip has several and the sub-range captions matter.
     std::fs::write(
         root.join("pipeline.toml"),
-        uvu::pipeline::BUILTIN_HUMANML3D.replace("window = 200", "window = 40"),
+        uvu::clean::config::BUILTIN_HUMANML3D.replace("window = 200", "window = 40"),
     )
     .unwrap();
     Some(Folder { dir, python })
@@ -245,10 +245,10 @@ fn build(folder: &Folder, out: &Path) -> serde_json::Value {
     serde_json::from_slice(&built.stdout).unwrap()
 }
 
-fn motions(out: &Path) -> Vec<uvu::shards::MotionRow> {
+fn motions(out: &Path) -> Vec<uvu::dataset::shards::MotionRow> {
     let mut rows = Vec::new();
     for shard in uvu::dataset::motion_shards(out).unwrap() {
-        rows.extend(uvu::shards::read_motions(&shard).unwrap());
+        rows.extend(uvu::dataset::shards::read_motions(&shard).unwrap());
     }
     rows
 }
@@ -342,7 +342,7 @@ fn every_index_row_and_npz_is_accounted_for() {
     let out = tempfile::tempdir().unwrap();
     let summary = build(&folder, out.path());
     let rows = motions(out.path());
-    let rejects = uvu::shards::read_rejects(&out.path().join("rejects.parquet")).unwrap();
+    let rejects = uvu::dataset::shards::read_rejects(&out.path().join("rejects.parquet")).unwrap();
     let rejected = |name: &str| -> Vec<String> {
         rejects
             .iter()
@@ -386,7 +386,7 @@ fn every_index_row_and_npz_is_accounted_for() {
             );
         }
     }
-    let unlisted: Vec<&uvu::shards::RejectRow> = rejects
+    let unlisted: Vec<&uvu::dataset::shards::RejectRow> = rejects
         .iter()
         .filter(|r| r.raw_path == "amass/CMU/01/unlisted_poses.npz")
         .collect();

@@ -15,11 +15,11 @@ use glam::{DQuat, DVec3};
 use proptest::prelude::*;
 use rayon::prelude::*;
 use uvu::augment::{self, AugmentOptions};
+use uvu::clean::config::LoadedPipeline;
 use uvu::clean::{self, Clip};
 use uvu::dataset::clip_of;
 use uvu::ingest::bvh;
 use uvu::kinematics::forward_kinematics;
-use uvu::pipeline::LoadedPipeline;
 
 /// `uvu ARGS --json`'s summary.
 fn uvu(args: &[&str]) -> serde_json::Value {
@@ -83,7 +83,7 @@ fn the_dev_corpus_augments_exactly() {
     let source_skeletons = common::skeletons(&built);
     let rows = common::motions(&augmented);
     let skeletons = common::skeletons(&augmented);
-    let rejects = uvu::shards::read_rejects(&augmented.join("rejects.parquet")).unwrap();
+    let rejects = uvu::dataset::shards::read_rejects(&augmented.join("rejects.parquet")).unwrap();
     assert_eq!(summary["inputs"], sources.len());
     assert_eq!(summary["clips"], rows.len());
     assert_eq!(summary["rejects"], rejects.len());
@@ -119,7 +119,7 @@ fn the_dev_corpus_augments_exactly() {
         rejects.len()
     );
 
-    let by_id: HashMap<&str, &uvu::shards::MotionRow> =
+    let by_id: HashMap<&str, &uvu::dataset::shards::MotionRow> =
         sources.iter().map(|r| (r.id.as_str(), r)).collect();
     let worst: Vec<(String, f64)> = rows
         .par_iter()
@@ -280,7 +280,7 @@ fn real_clips() -> &'static [Clip] {
             .step_by(12)
             .filter_map(|p| {
                 let mut clip = Clip::from_motion(&bvh::read_file(p).ok()?.motion);
-                clean::run(&mut clip, &pipeline).ok()?;
+                clean::run(&mut clip, &clean::Context::new(&pipeline)).ok()?;
                 Some(clip.slice(0, clip.frames.min(240)))
             })
             .collect()

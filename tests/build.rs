@@ -11,12 +11,13 @@ use std::sync::OnceLock;
 
 use glam::DVec3;
 use rayon::prelude::*;
-use uvu::build::{self, BuildOptions, NoProgress};
+use uvu::clean::config::LoadedPipeline;
+use uvu::dataset::build::{self, BuildOptions};
 use uvu::dataset::clip_motion;
+use uvu::dataset::shards;
 use uvu::ingest::bvh;
 use uvu::motion::nominal_fps;
-use uvu::pipeline::LoadedPipeline;
-use uvu::shards;
+use uvu::progress::NoProgress;
 
 fn pipeline() -> LoadedPipeline {
     LoadedPipeline::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/dev.toml")).unwrap()

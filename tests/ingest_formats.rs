@@ -347,11 +347,14 @@ fn build_objaverse_accounts_for_every_scene_file() {
                 .unwrap()
                 .starts_with("motions-")
         })
-        .flat_map(|p| uvu::shards::read_motions(&p).unwrap())
+        .flat_map(|p| uvu::dataset::shards::read_motions(&p).unwrap())
         .collect();
-    let rejects = uvu::shards::read_rejects(&out.path().join("rejects.parquet")).unwrap();
-    let inputs =
-        uvu::build::discover_with(&input, uvu::build::source_extensions("objaverse")).unwrap();
+    let rejects = uvu::dataset::shards::read_rejects(&out.path().join("rejects.parquet")).unwrap();
+    let inputs = uvu::dataset::build::discover_with(
+        &input,
+        uvu::dataset::build::source_extensions("objaverse"),
+    )
+    .unwrap();
     for rel in &inputs {
         let clips = motions.iter().filter(|m| &m.raw_path == rel).count();
         let rejected = rejects.iter().filter(|r| &r.raw_path == rel).count();

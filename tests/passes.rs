@@ -3,9 +3,9 @@
 
 mod common;
 
+use uvu::clean::config::LoadedPipeline;
 use uvu::clean::{self, Clip, window};
 use uvu::ingest::bvh;
-use uvu::pipeline::LoadedPipeline;
 
 /// Root -> A -> B (leaf), root -> Helper (leaf); every joint rotates over 6 frames.
 fn text(a_channels: &str, a_row: &str, frames: usize, frame_time: f64) -> String {
@@ -29,12 +29,14 @@ fn clip_of(text: &str) -> Clip {
     Clip::from_motion(&bvh::read(text.as_bytes()).unwrap().motion)
 }
 
-fn pipeline() -> uvu::pipeline::Pipeline {
+fn pipeline() -> uvu::clean::config::Pipeline {
     LoadedPipeline::builtin().pipeline
 }
 
 fn run(name: &str, clip: &mut Clip) -> Result<clean::PassReport, clean::Rejected> {
-    clean::pass(name).unwrap().run(clip, &pipeline())
+    clean::pass(name)
+        .unwrap()
+        .run(clip, &clean::Context::new(&pipeline()))
 }
 
 /// The largest distance between the world positions of joints kept by `after`, matched by
@@ -125,7 +127,7 @@ fn root_fix_moves_a_chest_root_to_the_pelvis() {
     assert_eq!(c.names[0], "Hips");
     assert!(world_error(&before, &c, 1.0) < 1e-9);
     // Afterwards the clip goes through the rest of the pipeline like any other.
-    assert!(clean::run(&mut c, &pipeline()).is_ok());
+    assert!(clean::run(&mut c, &clean::Context::new(&pipeline())).is_ok());
 }
 
 #[test]
@@ -203,7 +205,7 @@ fn bone_length_rejects_a_bone_across_the_body() {
     assert!(
         clean::pass("bone_length")
             .unwrap()
-            .run(&mut c, &lenient)
+            .run(&mut c, &clean::Context::new(&lenient))
             .is_ok()
     );
 }
@@ -293,7 +295,7 @@ fn the_labrador_sample_through_every_pass() {
     let m = bvh::read_file(&path).unwrap().motion;
     let mut c = Clip::from_motion(&m);
     let before = c.clone();
-    let reports = clean::run(&mut c, &pipeline()).unwrap();
+    let reports = clean::run(&mut c, &clean::Context::new(&pipeline())).unwrap();
     let text: Vec<String> = reports
         .iter()
         .map(|(name, r)| format!("{name}: changed={} {}", r.changed, r.notes.join("; ")))

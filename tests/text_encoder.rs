@@ -7,6 +7,9 @@ mod common;
 
 use std::process::Command;
 
+use uvu::clean::config::{LoadedPipeline, Pipeline};
+use uvu::clean::{self, Clip, NearestNames};
+use uvu::ingest::bvh;
 use uvu::model::{TextEncoder, text};
 
 #[test]
@@ -59,4 +62,72 @@ fn a_missing_runtime_says_how_to_install_it() {
     let err = uvu::model::runtime_library_at(Some("/nonexistent/libonnxruntime.so".into()));
     let message = err.unwrap_err().to_string();
     assert!(message.contains("scripts/setup-python.sh"), "{message}");
+}
+
+// The names pass's nearest-neighbour fallback with the real text encoder.
+
+/// Skips (with a note) where the text encoder has not been exported.
+fn encoder_present(nearest: &NearestNames) -> bool {
+    let ok = nearest.available().is_ok();
+    if !ok {
+        eprintln!("skipped: no text encoder (bash scripts/setup-python.sh)");
+    }
+    ok
+}
+
+#[test]
+fn nearest_phrases_keep_sides_and_numbers() {
+    let names = text::nearest_names();
+    if !encoder_present(&names) {
+        return;
+    }
+    let nearest = |raw: &str| names.nearest(raw);
+    let n = nearest("mixamorig:LeftFingerTip2").unwrap().unwrap();
+    assert_eq!(
+        (n.name.as_str(), n.phrase.as_str()),
+        ("LeftFinger2", "finger")
+    );
+    assert!(n.similarity > 0.82, "{n:?}");
+    // A tail takes no side: the Labrador's side strap finds only sided parts, far off.
+    let strap = nearest("Dog_LeftTail001").unwrap().unwrap();
+    assert!(
+        strap.name.starts_with("Left") && strap.similarity < 0.6,
+        "{strap:?}"
+    );
+    let armor = nearest("Dog_LeftArmor001").unwrap().unwrap();
+    assert!(armor.similarity < 0.82, "{armor:?}");
+    assert_eq!(nearest("LeftRight").unwrap(), None); // both sides: nothing to read
+}
+
+#[test]
+fn the_pass_maps_by_the_nearest_phrase_from_the_pipelines_similarity() {
+    let nearest = text::nearest_names();
+    if !encoder_present(&nearest) {
+        return;
+    }
+    // Four joints in a chain, one frame.
+    let bvh = "HIERARCHY\nROOT Hips\n{\n OFFSET 0 0 0\n CHANNELS 6 Xposition Yposition \
+        Zposition Zrotation Xrotation Yrotation\n JOINT Spine\n {\n  OFFSET 0 1 0\n  CHANNELS 3 \
+        Zrotation Xrotation Yrotation\n  JOINT FingerTip\n  {\n   OFFSET 0 1 0\n   CHANNELS 3 \
+        Zrotation Xrotation Yrotation\n   JOINT Dog_LeftArmor001\n   {\n    OFFSET 1 0 0\n    \
+        CHANNELS 3 Zrotation Xrotation Yrotation\n    End Site\n    {\n     OFFSET 1 0 0\n    \
+        }\n   }\n  }\n }\n}\nMOTION\nFrames: 1\nFrame Time: 0.0333333\n\
+        0 0 0 0 0 0 0 0 0 0 0 0 0 0 0\n";
+    let mut clip = Clip::from_motion(&bvh::read(bvh.as_bytes()).unwrap().motion);
+    let names = clean::pass("names").unwrap();
+    let mut pipeline = LoadedPipeline::builtin().pipeline;
+    let run = |clip: &mut Clip, pipeline: &Pipeline| {
+        let cx = clean::Context::new(pipeline).with_nearest(&nearest);
+        names.run(clip, &cx).unwrap();
+    };
+    run(&mut clip, &pipeline);
+    assert_eq!(clip.canonical, ["Hips", "Spine", "Finger", "LeftArmor001"]);
+    assert_eq!(clip.unmapped, [3]);
+    pipeline.names.nearest_min_similarity = 1.5; // off
+    run(&mut clip, &pipeline);
+    assert_eq!(
+        clip.canonical,
+        ["Hips", "Spine", "FingerTip", "LeftArmor001"]
+    );
+    assert_eq!(clip.unmapped, [2, 3]);
 }

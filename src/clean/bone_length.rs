@@ -1,5 +1,4 @@
-use super::{Clip, Pass, PassReport, Rejected};
-use crate::pipeline::Pipeline;
+use super::{Clip, Context, Pass, PassReport, Rejected};
 
 /// Rejects clips with implausibly long bones.
 pub struct BoneLength;
@@ -19,7 +18,8 @@ impl Pass for BoneLength {
          rejected: \"bone \\\"Hips\\\" is 250% of the diameter (limit 60%)\"."
     }
 
-    fn run(&self, clip: &mut Clip, pipeline: &Pipeline) -> Result<PassReport, Rejected> {
+    fn run(&self, clip: &mut Clip, cx: &Context) -> Result<PassReport, Rejected> {
+        let pipeline = cx.pipeline;
         let d = clip.diameter();
         for j in 1..clip.joints() {
             if clip.moving[j] {

@@ -1,5 +1,5 @@
-use super::{Clip, Pass, PassReport, Rejected};
-use crate::pipeline::{Pipeline, matches};
+use super::{Clip, Context, Pass, PassReport, Rejected};
+use crate::clean::config::matches;
 
 /// Drops helper joints and zero-length duplicates.
 pub struct DropJoints;
@@ -25,7 +25,8 @@ impl Pass for DropJoints {
          children's offsets vary) and reported."
     }
 
-    fn run(&self, clip: &mut Clip, pipeline: &Pipeline) -> Result<PassReport, Rejected> {
+    fn run(&self, clip: &mut Clip, cx: &Context) -> Result<PassReport, Rejected> {
+        let pipeline = cx.pipeline;
         let mut report = PassReport::unchanged();
         let mut j = clip.joints();
         while j > 1 {

@@ -8,6 +8,7 @@
 
 mod bone_length;
 pub(crate) mod clip;
+pub mod config;
 mod drop_joints;
 pub mod names;
 pub mod names_pass;
@@ -19,8 +20,37 @@ mod translation;
 pub mod window;
 
 pub use clip::Clip;
+pub use names_pass::{NearestNames, TextEmbedder};
 
-use crate::pipeline::Pipeline;
+use config::Pipeline;
+
+/// What the passes read besides the clip.
+#[derive(Clone, Copy)]
+pub struct Context<'a> {
+    pub pipeline: &'a Pipeline,
+    /// The names pass's nearest-neighbour fallback; `None`: the name rules alone.
+    pub nearest: Option<&'a NearestNames>,
+}
+
+impl<'a> Context<'a> {
+    /// The pipeline's passes with the name rules alone.
+    #[must_use]
+    pub fn new(pipeline: &'a Pipeline) -> Context<'a> {
+        Context {
+            pipeline,
+            nearest: None,
+        }
+    }
+
+    /// The same, with the nearest-neighbour fallback for names.
+    #[must_use]
+    pub fn with_nearest(self, nearest: &'a NearestNames) -> Context<'a> {
+        Context {
+            nearest: Some(nearest),
+            ..self
+        }
+    }
+}
 
 /// What a pass did to a clip, in a sentence or two.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -59,7 +89,7 @@ pub trait Pass: Sync {
     /// What it does, why, and an example (printed by `uvu passes --explain NAME`).
     fn doc(&self) -> &'static str;
     /// Runs the pass on a clip.
-    fn run(&self, clip: &mut Clip, pipeline: &Pipeline) -> Result<PassReport, Rejected>;
+    fn run(&self, clip: &mut Clip, cx: &Context) -> Result<PassReport, Rejected>;
 }
 
 /// Every pass, in the default order.
@@ -82,12 +112,12 @@ pub fn pass(name: &str) -> Option<&'static dyn Pass> {
 /// Runs the pipeline's passes in order; the first rejection stops, naming its pass.
 pub fn run(
     clip: &mut Clip,
-    pipeline: &Pipeline,
+    cx: &Context,
 ) -> Result<Vec<(&'static str, PassReport)>, (&'static str, Rejected)> {
     let mut reports = Vec::new();
-    for name in &pipeline.passes {
+    for name in &cx.pipeline.passes {
         let p = pass(name).expect("pipeline passes are checked on load");
-        let report = p.run(clip, pipeline).map_err(|r| (p.name(), r))?;
+        let report = p.run(clip, cx).map_err(|r| (p.name(), r))?;
         clip.passes.push(p.name().to_string());
         reports.push((p.name(), report));
     }

@@ -1,6 +1,5 @@
-use super::{Clip, Pass, PassReport, Rejected};
+use super::{Clip, Context, Pass, PassReport, Rejected};
 use crate::motion::nominal_fps;
-use crate::pipeline::Pipeline;
 
 /// Brings a clip to the pipeline's frame rate.
 pub struct Resample;
@@ -22,7 +21,8 @@ impl Pass for Resample {
          frames 0, 4, 8, ...)."
     }
 
-    fn run(&self, clip: &mut Clip, pipeline: &Pipeline) -> Result<PassReport, Rejected> {
+    fn run(&self, clip: &mut Clip, cx: &Context) -> Result<PassReport, Rejected> {
+        let pipeline = cx.pipeline;
         let raw = nominal_fps(clip.fps());
         let target = pipeline.fps;
         if (raw - target).abs() < 1e-9 * target {

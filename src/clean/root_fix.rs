@@ -1,5 +1,5 @@
-use super::{Clip, Pass, PassReport, Rejected};
-use crate::pipeline::{Pipeline, matches};
+use super::{Clip, Context, Pass, PassReport, Rejected};
+use crate::clean::config::matches;
 
 /// Folds dummy roots into the body.
 pub struct RootFix;
@@ -25,7 +25,8 @@ impl Pass for RootFix {
          CMU arm rooted at its shoulder) keeps its root, reported."
     }
 
-    fn run(&self, clip: &mut Clip, pipeline: &Pipeline) -> Result<PassReport, Rejected> {
+    fn run(&self, clip: &mut Clip, cx: &Context) -> Result<PassReport, Rejected> {
+        let pipeline = cx.pipeline;
         let mut report = PassReport::unchanged();
         loop {
             let children = clip.parents.iter().filter(|p| **p == Some(0)).count();

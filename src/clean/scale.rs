@@ -1,5 +1,4 @@
-use super::{Clip, Pass, PassReport, Rejected};
-use crate::pipeline::Pipeline;
+use super::{Clip, Context, Pass, PassReport, Rejected};
 
 /// Divides lengths by the diameter.
 pub struct Scale;
@@ -20,7 +19,7 @@ impl Pass for Scale {
          end with diameter 1."
     }
 
-    fn run(&self, clip: &mut Clip, _: &Pipeline) -> Result<PassReport, Rejected> {
+    fn run(&self, clip: &mut Clip, _: &Context) -> Result<PassReport, Rejected> {
         let d = clip.diameter();
         if !(d.is_finite() && d > 0.0) {
             return Err(Rejected(format!(

@@ -1,7 +1,6 @@
 use glam::DVec3;
 
-use super::{Clip, Pass, PassReport, Rejected};
-use crate::pipeline::Pipeline;
+use super::{Clip, Context, Pass, PassReport, Rejected};
 
 /// Folds translation channels of non-root joints into offsets or into the root.
 pub struct Translation;
@@ -25,7 +24,8 @@ impl Pass for Translation {
          offsets: they become plain rotation joints."
     }
 
-    fn run(&self, clip: &mut Clip, pipeline: &Pipeline) -> Result<PassReport, Rejected> {
+    fn run(&self, clip: &mut Clip, cx: &Context) -> Result<PassReport, Rejected> {
+        let pipeline = cx.pipeline;
         let mut report = PassReport::unchanged();
         let limit = pipeline.translation_tolerance * clip.diameter();
         let mut folded = 0;

@@ -4,6 +4,8 @@
 //! ([`linalg`]).
 
 pub mod embedding;
+#[cfg(feature = "dataset")]
+pub mod eval;
 pub mod linalg;
 pub mod motion;
 

@@ -3,6 +3,7 @@
 //! with its tokenizer.json read by the HF `tokenizers` crate, so joint-name and caption
 //! embeddings are the same here as in training: 384-d, mean-pooled, L2-normalized.
 
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use ndarray::Array2;
@@ -11,6 +12,7 @@ use ort::value::TensorRef;
 use tokenizers::Tokenizer;
 
 use super::{ModelError, session};
+use crate::clean::{NearestNames, TextEmbedder};
 
 /// The embedding size.
 pub const DIM: usize = 384;
@@ -99,4 +101,33 @@ impl TextEncoder {
         }
         Ok(values.chunks_exact(DIM).map(<[f32]>::to_vec).collect())
     }
+}
+
+impl TextEmbedder for TextEncoder {
+    fn embed(&mut self, texts: &[&str]) -> Result<Vec<Vec<f32>>, String> {
+        self.encode(texts).map_err(|e| e.to_string())
+    }
+}
+
+/// MiniLM embeddings of every distinct text.
+pub fn embed_all(
+    text: &mut TextEncoder,
+    texts: impl IntoIterator<Item = String>,
+) -> Result<HashMap<String, Vec<f32>>, ModelError> {
+    let mut distinct: Vec<String> = texts.into_iter().collect();
+    distinct.sort();
+    distinct.dedup();
+    let refs: Vec<&str> = distinct.iter().map(String::as_str).collect();
+    let vectors = text.encode(&refs)?;
+    Ok(distinct.into_iter().zip(vectors).collect())
+}
+
+/// The names pass's nearest-neighbour fallback over the shipped text encoder
+/// ([`default_dir`]), loaded on the first name the rules cannot map.
+#[must_use]
+pub fn nearest_names() -> NearestNames {
+    NearestNames::new(|| {
+        let encoder = TextEncoder::load(&default_dir(), 1).map_err(|e| e.to_string())?;
+        Ok(Box::new(encoder) as Box<dyn TextEmbedder>)
+    })
 }

@@ -256,7 +256,7 @@ impl Tokenizer {
     }
 
     /// `count` copies of the tokenizer in `dir` (0: one per core), each with
-    /// single-threaded sessions, for running batches side by side ([`crate::eval`]): on
+    /// single-threaded sessions, for running batches side by side ([`crate::metrics::eval`]): on
     /// the CPU one batch per core outruns one session spreading each batch over the
     /// cores (`scripts/bench_tokenizer.py`). On CUDA, one copy with the default threads.
     pub fn workers(dir: &Path, count: usize) -> Result<Vec<Tokenizer>, ModelError> {

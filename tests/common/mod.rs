@@ -4,7 +4,7 @@
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use uvu::shards::{self, MotionRow, SkeletonRow};
+use uvu::dataset::shards::{self, MotionRow, SkeletonRow};
 
 /// The development corpus, `../shared/data` beside the repository, when it is there.
 /// Tests that need it call this and return early (with a message) when it is absent.

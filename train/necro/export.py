@@ -31,8 +31,10 @@ import onnxruntime as ort
 import torch
 from torch import nn
 
+from .checkpoint import load_run
 from .config import RunConfig
 from .evaluator import Evaluator
+from .factory import build_main
 from .tat import NEC
 from .text_encoder import DIM as NAME_DIM
 from .zeropad import ZeroPad
@@ -369,28 +371,8 @@ def card(cfg: RunConfig, summary: dict, meta: dict, data: str) -> str:
     return "\n".join(lines)
 
 
-def load_run(run: Path):
-    """(config, OwOPretrain, main model or None, checkpoint state) of a run folder."""
-    from .train import OwOPretrain, build_main
-
-    ckpt = run / "ckpt.pt"
-    if not ckpt.exists():
-        raise FileNotFoundError(f"{ckpt}: no checkpoint (train first: python -m necro.train)")
-    state = torch.load(ckpt, map_location="cpu", weights_only=False)
-    cfg = RunConfig.from_dict(state["config"])
-    pre = OwOPretrain(cfg)
-    pre.load_state_dict(state["models"]["owo_pretrain"])
-    model = None
-    if "main" in state["models"]:
-        model = build_main(cfg, None, state["extra"])
-        model.load_state_dict(state["models"]["main"])
-    return cfg, pre, model, state
-
-
 def load_weights(folder: Path):
     """(config, main model in eval mode) from an exported folder's weights.pt."""
-    from .train import build_main
-
     state = torch.load(folder / "weights.pt", map_location="cpu", weights_only=False)
     cfg = RunConfig.from_dict(state["config"])
     model = build_main(cfg, None, state["extra"])

@@ -13,6 +13,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from .checkpoint import load_run
+from .corpus import Corpus
+from .dist import Dist
 from .geometry import forward_kinematics, rest_positions, rot6d_to_matrix
 from .owo import tree_from_lca
 
@@ -138,9 +141,6 @@ def tokenizer_report(model, clips, corpus) -> dict:
 
 
 def main(argv: list[str] | None = None) -> None:
-    from .export import load_run
-    from .train import Corpus, Dist
-
     ap = argparse.ArgumentParser(prog="python -m necro.report", description=__doc__)
     ap.add_argument("run", type=Path)
     ap.add_argument("--data", type=Path, required=True)

@@ -26,37 +26,24 @@ import torch
 from torch import nn
 from tqdm import tqdm
 
+# The models (necro.factory), the checkpoint file (necro.checkpoint), torchrun (necro.dist)
+# and the dataset (necro.corpus) live apart from the loop, as export and report need them too.
 from . import data as D
+from .checkpoint import save_atomic
 from .config import RunConfig, named
+from .corpus import Corpus
+from .dist import Dist
 from .evaluator import Evaluator
+from .factory import OwOPretrain, build_main
 from .geometry import forward_kinematics, randomize_rest_pose
-from .labels import CMU_INDEX, clip_label, read_cmu_index
 from .layers import masked_mse
-from .owo import OwO, PretextHeads, lca_matrix
-from .tat import NEC, THETA_SCALE
+from .report import owo_report, tokenizer_report
+from .tat import THETA_SCALE
 from .text_encoder import EmbeddingCache
-from .zeropad import ZeroPad
 
 # ---------------------------------------------------------------- the loss modules (DDP units)
-
-
-class OwOPretrain(nn.Module):
-    """OwO + pretext heads; forward(batch) -> losses. Names are hidden from node init with
-    probability name_mask_prob (their Con. loss is taken on those)."""
-
-    def __init__(self, cfg: RunConfig):
-        super().__init__()
-        self.owo, self.heads = OwO(cfg.owo), PretextHeads(cfg.owo)
-        self.mask_prob = cfg.owo.name_mask_prob
-
-    def forward(self, batch):
-        keep = None
-        if self.training and self.mask_prob > 0:
-            hidden = (torch.rand_like(batch["offsets"][..., 0]) < self.mask_prob) & batch["mask"]
-            batch = {**batch, "name_hidden": hidden}
-            keep = ~hidden
-        h, _ = self.owo(batch["name_emb"], batch["parents"], batch["offsets"], batch["mask"], keep)
-        return self.heads.losses(h, batch)
+# The OwO stage's unit is necro.factory.OwOPretrain: its state dict is also the checkpoint's
+# "owo_pretrain", which loading needs without the trainer.
 
 
 class TokenizerLoss(nn.Module):
@@ -115,12 +102,6 @@ def lr_at(step: int, optim) -> float:
     return optim.lr_min + 0.5 * (optim.lr - optim.lr_min) * (1 + math.cos(math.pi * p))
 
 
-def save_atomic(obj, path: Path) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save(obj, tmp)
-    os.replace(tmp, path)
-
-
 def to(batch: dict, device) -> dict:
     return {k: (v.to(device) if torch.is_tensor(v) else v) for k, v in batch.items()}
 
@@ -152,84 +133,7 @@ def plot_losses(history: dict, path: Path) -> None:
     os.replace(tmp, path)
 
 
-class Dist:
-    """torchrun's environment, or a single process."""
-
-    def __init__(self):
-        self.world = int(os.environ.get("WORLD_SIZE", "1"))
-        self.rank = int(os.environ.get("RANK", "0"))
-        self.local = int(os.environ.get("LOCAL_RANK", "0"))
-        if torch.cuda.is_available():
-            self.device = torch.device("cuda", self.local)
-            torch.cuda.set_device(self.device)
-        else:
-            self.device = torch.device("cpu")
-        if self.world > 1:
-            backend = "nccl" if self.device.type == "cuda" else "gloo"
-            torch.distributed.init_process_group(backend)
-
-    @property
-    def main(self) -> bool:
-        return self.rank == 0
-
-    def barrier(self):
-        if self.world > 1:
-            torch.distributed.barrier()
-
-    def wrap(self, module: nn.Module, unused: bool = False) -> nn.Module:
-        if self.world == 1:
-            return module
-        ids = [self.device.index] if self.device.type == "cuda" else None
-        return nn.parallel.DistributedDataParallel(
-            module, device_ids=ids, find_unused_parameters=unused
-        )
-
-    def mean(self, x: torch.Tensor) -> torch.Tensor:
-        if self.world > 1:
-            x = x.clone()
-            torch.distributed.all_reduce(x)
-            x /= self.world
-        return x
-
-
 # ---------------------------------------------------------------- data per stage
-
-
-class Corpus:
-    """The shards of one dataset folder, with name (and label) embeddings attached."""
-
-    def __init__(self, data: Path, cache_dir: Path, dist: Dist, corpus_root: Path | None):
-        self.skeletons = D.read_skeletons(data)
-        self.clips = D.read_clips(data)
-        if dist.main:  # rank 0 fills the cache, the others read it
-            D.attach_name_embeddings(self.skeletons, EmbeddingCache(cache_dir / "names.npz"))
-        dist.barrier()
-        D.attach_name_embeddings(self.skeletons, EmbeddingCache(cache_dir / "names.npz"))
-        self.skel_split = D.skeleton_splits(self.skeletons, self.clips)
-        self.lca = {h: torch.from_numpy(lca_matrix(s.parents)) for h, s in self.skeletons.items()}
-        self.corpus_root = corpus_root
-        self.cache_dir = cache_dir
-        self.dist = dist
-
-    def clips_of(self, split: str) -> list[D.Clip]:
-        return [c for c in self.clips if c.split == split]
-
-    def skeleton_batch(self, hashes: list[str]) -> dict:
-        b = D.skeleton_batch([self.skeletons[h] for h in hashes])
-        j = b["parents"].shape[1]
-        lca = torch.zeros(len(hashes), j, j, dtype=torch.long)
-        for i, h in enumerate(hashes):
-            n = self.skeletons[h].joints
-            lca[i, :n, :n] = self.lca[h]
-        b["lca"] = lca
-        return b
-
-    def labels(self, clips: list[D.Clip]) -> list[str | None]:
-        """Evaluator labels (necro.labels): texts, else raw_path with the CMU index."""
-        cmu = {}
-        if self.corpus_root is not None and (self.corpus_root / CMU_INDEX).exists():
-            cmu = read_cmu_index(self.corpus_root / CMU_INDEX)
-        return [clip_label(c.texts, c.raw_path, cmu) for c in clips]
 
 
 def skeleton_batches(corpus: Corpus, cfg: RunConfig, dist: Dist, step: int):
@@ -344,16 +248,6 @@ def run_stage(name, module, params, optim_cfg, batches, state, out, cfg, dist, u
     state.update(stage_done=name)
     checkpoint()
     return step
-
-
-def build_main(cfg: RunConfig, corpus: Corpus, extra: dict):
-    if cfg.kind == "nec":
-        return NEC(cfg.owo, cfg.tat, cfg.quantizer)
-    if cfg.kind == "zeropad":
-        if "max_joints" not in extra:
-            extra["max_joints"] = max(c.theta.shape[1] for c in corpus.clips_of("train"))
-        return ZeroPad(cfg.tat, cfg.quantizer, extra["max_joints"])
-    return Evaluator(cfg.owo, cfg.evaluator)
 
 
 def train(
@@ -479,8 +373,6 @@ def hardware() -> str:
 
 def summarize(cfg: RunConfig, corpus: Corpus, state: dict) -> dict:
     """Losses at the start and end of each stage, wall time and held-out diagnostics."""
-    from .report import owo_report, tokenizer_report
-
     s = {
         "config": cfg.name,
         "seconds": round(state.get("seconds", 0.0), 1),

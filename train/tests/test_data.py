@@ -123,7 +123,7 @@ def test_rest_pose_randomization_on_real_clips(shards):
 
 
 def test_the_builds_captions_are_these_labels(shards):
-    """pipelines/dev.toml's [captions] (src/build/captions.rs) write into `texts` exactly
+    """pipelines/dev.toml's [captions] (src/dataset/captions.rs) write into `texts` exactly
     the labels necro.labels derives from raw paths: one rule, two implementations."""
     _, clips = shards
     path = CORPUS / CMU_INDEX

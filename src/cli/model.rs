@@ -4,10 +4,10 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use serde_json::{Value, json};
-use uvu::build::Progress;
-use uvu::eval::{EvalOptions, EvalSet, EvaluatorSpace};
+use uvu::metrics::eval::{EvalOptions, EvalSet, EvaluatorSpace};
 use uvu::model::tokenizer::default_model;
 use uvu::model::{Evaluator, TextEncoder, Tokenizer, text};
+use uvu::progress::Progress;
 use uvu::tokenize::{self, CodesFile, Prepared};
 
 use crate::{Bar, write_bvh};
@@ -45,7 +45,7 @@ fn prepare(path: &Path, text: &mut TextEncoder) -> Result<Prepared> {
 pub fn tokenize(input: &Path, output: &Path, args: &ModelArgs) -> Result<()> {
     let mut model = args.load()?;
     let p = prepare(input, &mut text_encoder(args.threads)?)?;
-    Ok(uvu::build::write_json(
+    Ok(uvu::dataset::build::write_json(
         output,
         &tokenize::tokenize(&mut model, &p)?,
     )?)
@@ -140,16 +140,17 @@ pub fn eval(a: &EvalArgs) -> Result<()> {
     for dir in &models {
         let mut workers = Tokenizer::workers(dir, a.threads)?;
         let advance = |n: usize| bar.advance(n as u64);
-        let mut entry = uvu::eval::model_metrics(&mut workers, &set, &mut space, &opts, &advance)?;
+        let mut entry =
+            uvu::metrics::eval::model_metrics(&mut workers, &set, &mut space, &opts, &advance)?;
         if let Some(aug) = &aug {
-            entry["transfer"] = uvu::eval::transfer_metrics(&mut workers[0], &set, aug)?;
+            entry["transfer"] = uvu::metrics::eval::transfer_metrics(&mut workers[0], &set, aug)?;
         }
         entries.push(entry);
     }
     bar.0.finish_and_clear();
     let truth = space
         .as_ref()
-        .map(|s| uvu::eval::ground_truth_metrics(&set, s, &opts));
+        .map(|s| uvu::metrics::eval::ground_truth_metrics(&set, s, &opts));
     let metrics = json!({
         "models": entries,
         "ground_truth": truth,
@@ -157,8 +158,8 @@ pub fn eval(a: &EvalArgs) -> Result<()> {
         "split": a.split,
         "evaluator": space.as_ref().map(|s| s.evaluator.info.name.clone()),
     });
-    uvu::build::write_json(&a.output, &metrics)?;
-    print!("{}", uvu::eval::table(&metrics, &a.table));
+    uvu::dataset::build::write_json(&a.output, &metrics)?;
+    print!("{}", uvu::metrics::eval::table(&metrics, &a.table));
     if aug.is_some() {
         for m in metrics["models"].as_array().into_iter().flatten() {
             let t = &m["transfer"];
@@ -183,7 +184,8 @@ fn read_metrics(path: &Path) -> Result<Value> {
 }
 
 pub fn check(baseline: &Path, against: &Path, tolerance: f64) -> Result<()> {
-    let worse = uvu::eval::check(&read_metrics(baseline)?, &read_metrics(against)?, tolerance);
+    let worse =
+        uvu::metrics::eval::check(&read_metrics(baseline)?, &read_metrics(against)?, tolerance);
     if worse.is_empty() {
         println!(
             "{}: no metric worse than {} by more than {:.1}%",

@@ -18,12 +18,11 @@
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::path::{Path, PathBuf};
 
-use super::BuildError;
+use super::build::{BuildError, discover_with};
 use super::file::{ClipMeta, FileResult, add_windows, sha256_hex};
 use crate::clean::{self, Clip};
 use crate::ingest::amass;
 use crate::ingest::humanml3d::{self as h3d, Caption, IndexRow};
-use crate::pipeline::Pipeline;
 
 /// The AMASS root inside `--input`.
 pub const AMASS_DIR: &str = "amass";
@@ -107,7 +106,7 @@ pub fn inputs(input: &Path, ctx: &Context) -> Result<Vec<String>, BuildError> {
     let amass = input.join(AMASS_DIR);
     let mut all: BTreeSet<String> = ctx.rows.keys().cloned().collect();
     if amass.is_dir() {
-        for rel in super::discover_with(&amass, &["npz"])? {
+        for rel in discover_with(&amass, &["npz"])? {
             all.insert(format!("{AMASS_DIR}/{rel}"));
         }
     }
@@ -116,7 +115,8 @@ pub fn inputs(input: &Path, ctx: &Context) -> Result<Vec<String>, BuildError> {
 
 /// One input: its index rows, each cut, cleaned, mirrored and windowed.
 #[must_use]
-pub fn process(input: &Path, rel: &str, ctx: &Context, pipeline: &Pipeline) -> FileResult {
+pub fn process(input: &Path, rel: &str, ctx: &Context, cx: &clean::Context) -> FileResult {
+    let pipeline = cx.pipeline;
     let rows = ctx.rows.get(rel).map_or(&[][..], Vec::as_slice);
     let bytes = std::fs::read(input.join(rel));
     let mut result = FileResult::new(bytes.as_ref().map_or(String::new(), |b| sha256_hex(b)));
@@ -159,7 +159,7 @@ pub fn process(input: &Path, rel: &str, ctx: &Context, pipeline: &Pipeline) -> F
     let mut whole = Clip::from_motion(&motion);
     whole.raw_step = step as f64;
     for row in rows {
-        add_row(&whole, row, rel, ctx, pipeline, &mut result);
+        add_row(&whole, row, rel, ctx, cx, &mut result);
     }
     result
 }
@@ -170,9 +170,10 @@ fn add_row(
     row: &IndexRow,
     rel: &str,
     ctx: &Context,
-    pipeline: &Pipeline,
+    cx: &clean::Context,
     result: &mut FileResult,
 ) {
+    let pipeline = cx.pipeline;
     let prefix = format!("{}: ", row.name);
     let Some(split) = ctx.splits.get(&row.name).copied() else {
         result.reject(
@@ -209,7 +210,7 @@ fn add_row(
         }
     };
     let mut clip = whole.slice(trim + start, trim + end);
-    if let Err((stage, why)) = clean::run(&mut clip, pipeline) {
+    if let Err((stage, why)) = clean::run(&mut clip, cx) {
         result.reject(rel, stage, format!("{prefix}{}", why.0));
         return;
     }

@@ -6,11 +6,11 @@ use glam::DVec3;
 use sha2::{Digest, Sha256};
 
 use super::captions::Captions;
+use crate::clean::config::{Pipeline, hex};
 use crate::clean::{self, Clip, window};
+use crate::dataset::shards::{MotionRow, RejectRow, SkeletonRow};
 use crate::features::theta_from_rotations;
 use crate::ingest;
-use crate::pipeline::{Pipeline, hex};
-use crate::shards::{MotionRow, RejectRow, SkeletonRow};
 
 /// What one input became.
 pub struct FileResult {
@@ -77,9 +77,10 @@ pub fn process_file(
     input: &Path,
     rel: &str,
     source: &str,
-    pipeline: &Pipeline,
+    cx: &clean::Context,
     captions: &Captions,
 ) -> FileResult {
+    let pipeline = cx.pipeline;
     let path = input.join(rel);
     let bytes = match std::fs::read(&path) {
         Ok(b) => b,
@@ -107,7 +108,7 @@ pub fn process_file(
             None => (stem.to_string(), String::new()),
         };
         let mut clip = Clip::from_motion(&take.motion);
-        if let Err((stage, why)) = clean::run(&mut clip, pipeline) {
+        if let Err((stage, why)) = clean::run(&mut clip, cx) {
             result.reject(rel, stage, format!("{reason_prefix}{}", why.0));
             continue;
         }
@@ -292,7 +293,7 @@ pub fn split_of(rel: &str, subset: &str, species: &str, pipeline: &Pipeline) -> 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::pipeline::{Label, LoadedPipeline};
+    use crate::clean::config::{Label, LoadedPipeline};
 
     #[test]
     fn hash_splits_are_about_85_15_and_stable() {

@@ -202,10 +202,10 @@ pub struct LoadedPipeline {
 }
 
 /// The generic BVH pipeline, compiled in.
-pub const BUILTIN_BVH: &str = include_str!("../pipelines/bvh.toml");
+pub const BUILTIN_BVH: &str = include_str!("../../pipelines/bvh.toml");
 
 /// The HumanML3D pipeline, compiled in.
-pub const BUILTIN_HUMANML3D: &str = include_str!("../pipelines/humanml3d.toml");
+pub const BUILTIN_HUMANML3D: &str = include_str!("../../pipelines/humanml3d.toml");
 
 impl LoadedPipeline {
     /// Reads and checks a pipeline file.

@@ -10,10 +10,6 @@
 //! `skeletons.parquet`, `rejects.parquet` and `manifest.json`. A build without `--shard`
 //! merges itself, so one build and N merged workers give the same bytes.
 
-pub mod captions;
-mod file;
-pub mod humanml3d;
-
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 
@@ -21,10 +17,14 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::pipeline::LoadedPipeline;
-use crate::shards::{self, MotionRow, RejectRow, ShardError, SkeletonRow};
+use crate::clean::config::LoadedPipeline;
+use crate::clean::{self, NearestNames};
+use crate::dataset::shards::{self, MotionRow, RejectRow, ShardError, SkeletonRow};
+use crate::model::text::nearest_names;
+use crate::progress::Progress;
 
-pub use file::{FileResult, process_file, skeleton_row, theta_row};
+pub use super::file::{FileResult, process_file, skeleton_row, theta_row};
+use super::{captions, humanml3d};
 
 /// What a build reads and writes.
 #[derive(Clone, Debug)]
@@ -39,22 +39,6 @@ pub struct BuildOptions {
     pub shard: Option<(usize, usize)>,
     /// Files per chunk.
     pub chunk_files: usize,
-}
-
-/// Progress of a long job, reported by the library and drawn by the CLI.
-pub trait Progress: Sync {
-    /// The number of units of work.
-    fn set_total(&self, total: u64);
-    /// `n` more units done.
-    fn advance(&self, n: u64);
-}
-
-/// A progress sink that shows nothing.
-pub struct NoProgress;
-
-impl Progress for NoProgress {
-    fn set_total(&self, _: u64) {}
-    fn advance(&self, _: u64) {}
 }
 
 /// Why a build or merge failed (a rejected input is not a failure).
@@ -112,7 +96,7 @@ pub fn embed_names(rows: &mut [SkeletonRow]) -> Result<(), crate::model::ModelEr
     }
     let mut text = crate::model::TextEncoder::load(&crate::model::text::default_dir(), 1)?;
     let names = rows.iter().flat_map(|r| r.canonical_names.clone());
-    let table = crate::eval::embed_all(&mut text, names)?;
+    let table = crate::model::text::embed_all(&mut text, names)?;
     for r in rows {
         r.name_embeddings = r
             .canonical_names
@@ -255,6 +239,7 @@ pub fn build(opts: &BuildOptions, progress: &dyn Progress) -> Result<Summary, Bu
         None => discover_with(&opts.input, source_extensions(&opts.source))?,
     };
     let captions = captions::Captions::load(&opts.pipeline.pipeline.captions, &opts.input)?;
+    let nearest = nearest_names();
     let size = opts.chunk_files.max(1);
     let chunks = files.len().div_ceil(size);
     let mine: Vec<usize> = (0..chunks)
@@ -282,6 +267,7 @@ pub fn build(opts: &BuildOptions, progress: &dyn Progress) -> Result<Summary, Bu
         let side = Side {
             humanml3d: side.as_ref(),
             captions: &captions,
+            nearest: &nearest,
         };
         if chunk_is_done(opts, k, inputs, &side)? {
             resumed += inputs.len();
@@ -290,7 +276,7 @@ pub fn build(opts: &BuildOptions, progress: &dyn Progress) -> Result<Summary, Bu
         }
     }
     let mut summary = if opts.shard.is_none() {
-        merge(std::slice::from_ref(&opts.out), &opts.out)?
+        merge_with(std::slice::from_ref(&opts.out), &opts.out, &nearest)?
     } else {
         Summary {
             inputs: mine.iter().map(|&k| chunk_len(files.len(), size, k)).sum(),
@@ -330,7 +316,7 @@ fn chunk_is_done(
             // A missing input (an index row's absent file) is done when it was missing then.
             rel == path
                 && std::fs::read(opts.input.join(rel))
-                    .map_or(sha.is_empty(), |b| &file::sha256_hex(&b) == sha)
+                    .map_or(sha.is_empty(), |b| &super::file::sha256_hex(&b) == sha)
         });
     Ok(same)
 }
@@ -339,6 +325,7 @@ fn chunk_is_done(
 struct Side<'a> {
     humanml3d: Option<&'a humanml3d::Context>,
     captions: &'a captions::Captions,
+    nearest: &'a NearestNames,
 }
 
 fn side_sha256(side: &Side) -> String {
@@ -353,13 +340,13 @@ fn build_chunk(
     side: &Side,
     progress: &dyn Progress,
 ) -> Result<(), BuildError> {
-    let pipeline = &opts.pipeline.pipeline;
-    let results: Vec<file::FileResult> = inputs
+    let cx = clean::Context::new(&opts.pipeline.pipeline).with_nearest(side.nearest);
+    let results: Vec<FileResult> = inputs
         .par_iter()
         .map(|rel| {
             let r = match side.humanml3d {
-                Some(ctx) => humanml3d::process(&opts.input, rel, ctx, pipeline),
-                None => process_file(&opts.input, rel, &opts.source, pipeline, side.captions),
+                Some(ctx) => humanml3d::process(&opts.input, rel, ctx, &cx),
+                None => process_file(&opts.input, rel, &opts.source, &cx, side.captions),
             };
             progress.advance(1);
             r
@@ -419,6 +406,11 @@ pub(crate) fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T, 
 /// Unions the chunks of build folders (one build, or the workers of a `--shard` build),
 /// dedupes clips across them and writes one dataset to `out`.
 pub fn merge(data: &[PathBuf], out: &Path) -> Result<Summary, BuildError> {
+    merge_with(data, out, &nearest_names())
+}
+
+/// [`merge`] with the build's name fallback (for the `nearest_names` of the manifest).
+fn merge_with(data: &[PathBuf], out: &Path, nearest: &NearestNames) -> Result<Summary, BuildError> {
     let started = std::time::Instant::now();
     let infos: Vec<BuildInfo> = data
         .iter()
@@ -486,7 +478,7 @@ pub fn merge(data: &[PathBuf], out: &Path) -> Result<Summary, BuildError> {
             *summary.unmapped_names.entry(name).or_default() += n;
         }
         for name in done.nearest_names.into_keys() {
-            if let Ok(Some(n)) = crate::clean::names_pass::nearest(&name) {
+            if let Ok(Some(n)) = nearest.nearest(&name) {
                 summary.nearest_names.insert(name, n);
             }
         }
@@ -522,7 +514,7 @@ pub fn merge(data: &[PathBuf], out: &Path) -> Result<Summary, BuildError> {
     let mut skeletons: Vec<SkeletonRow> = skeletons.into_values().collect();
     embed_names_or_warn(&mut skeletons, &mut summary);
     if !summary.unmapped_names.is_empty()
-        && let Err(e) = crate::clean::names_pass::available()
+        && let Err(e) = nearest.available()
     {
         summary.warnings.push(format!(
             "names: no nearest-neighbour fallback for unmapped names: {e}"

@@ -19,14 +19,14 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use glam::DVec3;
 use serde_json::{Value, json};
 
-use crate::build::BuildError;
+use crate::dataset::build::BuildError;
 use crate::dataset::motion_shards;
+use crate::dataset::shards::{self, SkeletonRow};
 use crate::features::Theta;
 use crate::metrics::{self, Matrix, MotionErrors, Rng, mean_ci95};
-use crate::model::text::DIM;
+use crate::model::text::{self, DIM};
 use crate::model::tokenizer::pad_frames;
 use crate::model::{Codes, Evaluator, ModelError, SkeletonInput, TextEncoder, Tokenizer};
-use crate::shards::{self, SkeletonRow};
 
 /// R-Precision batch size and the least number of clips for the embedding metrics.
 pub const BATCH: usize = 32;
@@ -64,34 +64,6 @@ pub struct EvalSet {
     pub clips: Vec<EvalClip>,
     pub skeletons: Vec<SkeletonRow>,
     pub inputs: Vec<SkeletonInput>,
-}
-
-/// The model-side input of a skeleton row: parents, offsets and name embeddings from
-/// `embed` (one vector per canonical name).
-#[must_use]
-pub fn skeleton_input(s: &SkeletonRow, embed: &HashMap<String, Vec<f32>>) -> SkeletonInput {
-    SkeletonInput {
-        parents: s.parents.iter().map(|&p| i64::from(p)).collect(),
-        offsets: s.offsets.clone(),
-        name_embeddings: s
-            .canonical_names
-            .iter()
-            .flat_map(|n| embed.get(n).into_iter().flatten().copied())
-            .collect(),
-    }
-}
-
-/// MiniLM embeddings of every distinct text.
-pub fn embed_all(
-    text: &mut TextEncoder,
-    texts: impl IntoIterator<Item = String>,
-) -> Result<HashMap<String, Vec<f32>>, ModelError> {
-    let mut distinct: Vec<String> = texts.into_iter().collect();
-    distinct.sort();
-    distinct.dedup();
-    let refs: Vec<&str> = distinct.iter().map(String::as_str).collect();
-    let vectors = text.encode(&refs)?;
-    Ok(distinct.into_iter().zip(vectors).collect())
 }
 
 impl EvalSet {
@@ -147,11 +119,11 @@ impl EvalSet {
             .iter()
             .filter(|s| !has(s))
             .flat_map(|s| s.canonical_names.clone());
-        let embed = embed_all(text, names)?;
+        let embed = text::embed_all(text, names)?;
         let inputs = skeletons
             .iter()
             .map(|s| {
-                let mut input = skeleton_input(s, &embed);
+                let mut input = s.input(&embed);
                 if has(s) {
                     input.name_embeddings.clone_from(&s.name_embeddings);
                 }
@@ -309,7 +281,7 @@ impl EvaluatorSpace<'_> {
     ) -> Result<EvaluatorSpace<'a>, ModelError> {
         let truths: Vec<Option<&Theta>> = set.clips.iter().map(|c| Some(&c.theta)).collect();
         let real = embed_motions(evaluator, set, &truths)?;
-        let minilm = embed_all(text, set.clips.iter().flat_map(|c| c.texts.clone()))?;
+        let minilm = text::embed_all(text, set.clips.iter().flat_map(|c| c.texts.clone()))?;
         let mut texts = Vec::with_capacity(set.clips.len());
         for c in &set.clips {
             let m: Vec<Vec<f32>> = c.texts.iter().map(|t| minilm[t].clone()).collect();

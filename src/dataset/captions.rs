@@ -15,8 +15,8 @@
 use std::collections::HashMap;
 use std::path::Path;
 
-use super::{BuildError, file::sha256_hex};
-use crate::pipeline::CaptionRules;
+use super::{build::BuildError, file::sha256_hex};
+use crate::clean::config::CaptionRules;
 
 /// The loaded rules.
 #[derive(Clone, Debug, Default)]

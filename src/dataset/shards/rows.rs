@@ -1,10 +1,12 @@
 //! Rows of the three shard types and their DataFrame schemas.
 
+use std::collections::HashMap;
 use std::path::Path;
 
 use polars::prelude::*;
 
 use super::{ShardError, read_parquet, write_parquet};
+use crate::model::SkeletonInput;
 
 /// One clip: a row of `motions-NNNNN.parquet` (CONTRACTS.md "Shards").
 #[derive(Clone, Debug, PartialEq)]
@@ -70,6 +72,21 @@ pub fn vec3s(flat: &[f32]) -> Vec<glam::DVec3> {
 }
 
 impl SkeletonRow {
+    /// The models' input for this skeleton: parents, offsets and the name embeddings from
+    /// `embed` (one vector per canonical name).
+    #[must_use]
+    pub fn input(&self, embed: &HashMap<String, Vec<f32>>) -> SkeletonInput {
+        SkeletonInput {
+            parents: self.parents.iter().map(|&p| i64::from(p)).collect(),
+            offsets: self.offsets.clone(),
+            name_embeddings: self
+                .canonical_names
+                .iter()
+                .flat_map(|n| embed.get(n).into_iter().flatten().copied())
+                .collect(),
+        }
+    }
+
     /// Parents (`None` for the root) and rest offsets as forward kinematics takes them.
     #[must_use]
     pub fn geometry(&self) -> (Vec<Option<usize>>, Vec<glam::DVec3>) {

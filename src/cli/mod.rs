@@ -1,0 +1,3 @@
+//! The command line, one file per group of commands (main.rs parses and dispatches).
+
+pub mod model;

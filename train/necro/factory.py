@@ -1,0 +1,46 @@
+"""The models of a RunConfig, built the same way by training, checkpoint loading, export and
+the diagnostics: OwO with its pretext heads, and the main model of each kind."""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from .config import RunConfig
+from .corpus import Corpus
+from .evaluator import Evaluator
+from .owo import OwO, PretextHeads
+from .tat import NEC
+from .zeropad import ZeroPad
+
+
+class OwOPretrain(nn.Module):
+    """OwO + pretext heads; forward(batch) -> losses. Names are hidden from node init with
+    probability name_mask_prob (their Con. loss is taken on those)."""
+
+    def __init__(self, cfg: RunConfig):
+        super().__init__()
+        self.owo, self.heads = OwO(cfg.owo), PretextHeads(cfg.owo)
+        self.mask_prob = cfg.owo.name_mask_prob
+
+    def forward(self, batch):
+        keep = None
+        if self.training and self.mask_prob > 0:
+            hidden = (torch.rand_like(batch["offsets"][..., 0]) < self.mask_prob) & batch["mask"]
+            batch = {**batch, "name_hidden": hidden}
+            keep = ~hidden
+        h, _ = self.owo(batch["name_emb"], batch["parents"], batch["offsets"], batch["mask"], keep)
+        return self.heads.losses(h, batch)
+
+
+def build_main(cfg: RunConfig, corpus: Corpus | None, extra: dict):
+    """The main-stage model of cfg.kind (nec, zeropad or evaluator). The zero-pad baseline's
+    width is the train split's max J, taken from `corpus` once and kept in `extra` (saved in
+    the checkpoint), so that loading needs no corpus."""
+    if cfg.kind == "nec":
+        return NEC(cfg.owo, cfg.tat, cfg.quantizer)
+    if cfg.kind == "zeropad":
+        if "max_joints" not in extra:
+            extra["max_joints"] = max(c.theta.shape[1] for c in corpus.clips_of("train"))
+        return ZeroPad(cfg.tat, cfg.quantizer, extra["max_joints"])
+    return Evaluator(cfg.owo, cfg.evaluator)

@@ -47,7 +47,7 @@
 //! attachments (`Bip01_Footsteps`, `Dog_LeftArmor001`, `cyl_1`), the Labrador's side strap
 //! `Dog_LeftTail001` (a tail takes no side), `child1`. The `names` pass then tries each
 //! on its nearest vocabulary phrase in the text-embedding space
-//! ([`crate::clean::names_pass::nearest`], from [`NameRules::unread`] and
+//! ([`crate::clean::NearestNames::nearest`], from [`NameRules::unread`] and
 //! [`NameRules::phrases`]).
 //!
 //! # Example

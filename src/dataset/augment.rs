@@ -5,10 +5,10 @@ use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 
 use rayon::prelude::*;
-use serde_json::json;
 
+use super::manifest::{AugmentRecord, Counts, Manifest};
 use crate::augment::{AugmentOptions, variants};
-use crate::dataset::build::{BuildError, Summary, skeleton_row, theta_row};
+use crate::dataset::build::{BuildError, Summary, read_json, skeleton_row, theta_row, write_json};
 use crate::dataset::shards::{self, MotionRow, RejectRow, SkeletonRow};
 use crate::dataset::{clip_of, motion_shards};
 use crate::progress::Progress;
@@ -86,14 +86,13 @@ pub fn augment(
             .into_iter()
             .map(|s| (s.skeleton.clone(), s))
             .collect();
-    let manifest: serde_json::Value =
-        crate::dataset::build::read_json(&data.join("manifest.json"))?;
-    progress.set_total(manifest["clips"].as_u64().unwrap_or(0));
+    let source: Manifest = read_json(&data.join("manifest.json"))?;
+    progress.set_total(source.clips as u64);
     std::fs::create_dir_all(out).map_err(crate::dataset::build::io_err(out))?;
     let mut summary = Summary::default();
     let mut new_skeletons: BTreeMap<String, SkeletonRow> = BTreeMap::new();
     let mut rejects = Vec::new();
-    let mut counts = crate::dataset::build::Counts::default();
+    let mut counts = Counts::default();
     let mut written: Vec<String> = Vec::new();
     for path in motion_shards(data)? {
         let rows = shards::read_motions(&path)?;
@@ -144,28 +143,30 @@ pub fn augment(
     crate::dataset::build::embed_names_or_warn(&mut new_skeletons, &mut summary);
     shards::write_skeletons(&out.join("skeletons.parquet"), &new_skeletons)?;
     shards::write_rejects(&out.join("rejects.parquet"), &rejects)?;
-    let manifest = json!({
-        "schema_version": shards::SCHEMA_VERSION,
-        "uvu_version": env!("CARGO_PKG_VERSION"),
-        "source": manifest["source"],
-        "pipeline": manifest["pipeline"],
-        "augmented_from": data.display().to_string(),
-        "augment": {
-            "rest_pose": opts.rest_pose,
-            "mirror": opts.mirror,
-            "topology": opts.topology,
-            "seed": opts.seed,
-        },
-        "inputs": summary.inputs,
-        "clips": summary.clips,
-        "rejects": summary.rejects,
-        "skeletons": summary.skeletons,
-        "frames": summary.frames,
-        "hours": summary.hours,
-        "shards": written,
-        "counts": counts,
-    });
-    crate::dataset::build::write_json(&out.join("manifest.json"), &manifest)?;
+    let manifest = Manifest {
+        schema_version: shards::SCHEMA_VERSION,
+        uvu_version: env!("CARGO_PKG_VERSION").to_string(),
+        augmented_from: Some(data.display().to_string()),
+        augment: Some(AugmentRecord {
+            rest_pose: opts.rest_pose,
+            mirror: opts.mirror,
+            topology: opts.topology,
+            seed: opts.seed,
+        }),
+        inputs: summary.inputs,
+        clips: summary.clips,
+        rejects: summary.rejects,
+        skeletons: summary.skeletons,
+        frames: summary.frames,
+        hours: summary.hours,
+        shards: written,
+        counts,
+        tail_frames_dropped: None,
+        unmapped_names: None,
+        nearest_names: None,
+        ..source
+    };
+    write_json(&out.join("manifest.json"), &manifest)?;
     summary.seconds = started.elapsed().as_secs_f64();
     Ok(summary)
 }

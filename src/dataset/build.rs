@@ -17,6 +17,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+use super::manifest::{Counts, Manifest, PipelineRef};
 use crate::clean::config::LoadedPipeline;
 use crate::clean::{self, NearestNames};
 use crate::dataset::shards::{self, MotionRow, RejectRow, ShardError, SkeletonRow};
@@ -522,40 +523,29 @@ fn merge_with(data: &[PathBuf], out: &Path, nearest: &NearestNames) -> Result<Su
     }
     shards::write_skeletons(&out.join("skeletons.parquet"), &skeletons)?;
     shards::write_rejects(&out.join("rejects.parquet"), &rejects)?;
-    let manifest = serde_json::json!({
-        "schema_version": shards::SCHEMA_VERSION,
-        "uvu_version": env!("CARGO_PKG_VERSION"),
-        "source": first.source,
-        "pipeline": { "file": first.pipeline_file, "sha256": first.pipeline_sha256 },
-        "inputs": summary.inputs,
-        "clips": summary.clips,
-        "rejects": summary.rejects,
-        "skeletons": summary.skeletons,
-        "frames": summary.frames,
-        "hours": summary.hours,
-        "shards": written,
-        "counts": counts,
-        "tail_frames_dropped": summary.tail_frames_dropped,
-        "unmapped_names": summary.unmapped_names,
-        "nearest_names": summary.nearest_names,
-    });
+    let manifest = Manifest {
+        schema_version: shards::SCHEMA_VERSION,
+        uvu_version: env!("CARGO_PKG_VERSION").to_string(),
+        source: first.source.clone(),
+        pipeline: PipelineRef {
+            file: first.pipeline_file.clone(),
+            sha256: first.pipeline_sha256.clone(),
+        },
+        augmented_from: None,
+        augment: None,
+        inputs: summary.inputs,
+        clips: summary.clips,
+        rejects: summary.rejects,
+        skeletons: summary.skeletons,
+        frames: summary.frames,
+        hours: summary.hours,
+        shards: written,
+        counts,
+        tail_frames_dropped: Some(summary.tail_frames_dropped),
+        unmapped_names: Some(summary.unmapped_names.clone()),
+        nearest_names: Some(summary.nearest_names.clone()),
+    };
     write_json(&out.join("manifest.json"), &manifest)?;
     summary.seconds = started.elapsed().as_secs_f64();
     Ok(summary)
-}
-
-/// Clip counts per source, subset and split.
-#[derive(Default, Serialize)]
-pub(crate) struct Counts {
-    source: BTreeMap<String, usize>,
-    subset: BTreeMap<String, usize>,
-    split: BTreeMap<String, usize>,
-}
-
-impl Counts {
-    pub(crate) fn add(&mut self, row: &MotionRow) {
-        *self.source.entry(row.source.clone()).or_default() += 1;
-        *self.subset.entry(row.subset.clone()).or_default() += 1;
-        *self.split.entry(row.split.clone()).or_default() += 1;
-    }
 }

@@ -8,6 +8,7 @@ pub mod build;
 pub mod captions;
 mod file;
 pub mod humanml3d;
+pub mod manifest;
 pub mod shards;
 
 use std::path::{Path, PathBuf};

@@ -17,8 +17,11 @@ use std::path::Path;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use glam::DVec3;
-use serde_json::{Value, json};
+use serde_json::Value;
 
+use super::report::{
+    Ci95, GroundTruth, ModelMetrics, SubsetMetrics, Timing, TransferCi95, TransferMetrics,
+};
 use crate::dataset::build::BuildError;
 use crate::dataset::motion_shards;
 use crate::dataset::shards::{self, SkeletonRow};
@@ -318,7 +321,7 @@ pub fn model_metrics(
     space: &mut Option<EvaluatorSpace>,
     opts: &EvalOptions,
     progress: &(dyn Fn(usize) + Sync),
-) -> Result<Value, EvalError> {
+) -> Result<ModelMetrics, EvalError> {
     let started = std::time::Instant::now();
     let recon = reconstruct_all(workers, set, progress)?;
     let model = &workers[0];
@@ -334,10 +337,14 @@ pub fn model_metrics(
         }
         None => None,
     };
-    let mut subsets = serde_json::Map::new();
+    let mut subsets = BTreeMap::new();
     for (subset, members) in set.subsets() {
         let frames: usize = members.iter().map(|&i| set.clips[i].theta.frames).sum();
-        let mut entry = json!({"clips": members.len(), "frames": frames});
+        let mut entry = SubsetMetrics {
+            clips: members.len(),
+            frames: Some(frames),
+            ..SubsetMetrics::default()
+        };
         if let Some(&bad) = members.iter().find(|&&i| recon[i].is_none()) {
             let s = &set.skeletons[set.clips[bad].skeleton];
             let why = model
@@ -363,49 +370,57 @@ pub fn model_metrics(
         }
         subsets.insert(subset.to_string(), entry);
     }
-    Ok(json!({
-        "id": model.info.name,
-        "variant": model.info.variant,
-        "subsets": subsets,
-        "timing": {"frames": frames, "encode_decode_seconds": seconds,
-            "frames_per_second": frames as f64 / seconds.max(1e-9)},
-    }))
+    Ok(ModelMetrics {
+        id: model.info.name.clone(),
+        variant: model.info.variant.clone(),
+        subsets,
+        timing: Some(Timing {
+            frames,
+            encode_decode_seconds: seconds,
+            frames_per_second: frames as f64 / seconds.max(1e-9),
+        }),
+        transfer: None,
+    })
 }
 
 /// The evaluator's figures on the true clips themselves (the "real motion" row of the
 /// text-to-motion tables: R-Precision and matching score of the data, its diversity; FID
 /// 0 by construction), per subset: how far the evaluator can be trusted.
 #[must_use]
-pub fn ground_truth_metrics(set: &EvalSet, space: &EvaluatorSpace, opts: &EvalOptions) -> Value {
-    let mut subsets = serde_json::Map::new();
+pub fn ground_truth_metrics(
+    set: &EvalSet,
+    space: &EvaluatorSpace,
+    opts: &EvalOptions,
+) -> GroundTruth {
+    let mut subsets = BTreeMap::new();
     for (subset, members) in set.subsets() {
-        let mut entry = json!({"clips": members.len(), "ci95": {}});
+        let mut entry = SubsetMetrics {
+            clips: members.len(),
+            ..SubsetMetrics::default()
+        };
         embedding_entry(&mut entry, &members, space, &space.real, opts);
         subsets.insert(subset.to_string(), entry);
     }
-    json!({"subsets": subsets})
+    GroundTruth { subsets }
 }
 
-fn null_metrics(entry: &mut Value, note: &str) {
-    for k in ["mpjpe", "mpjpe_nt", "geodist_deg"] {
-        entry[k] = Value::Null;
-    }
-    entry["ci95"] = json!({});
-    entry["repeats"] = json!(0);
+fn null_metrics(entry: &mut SubsetMetrics, note: &str) {
+    (entry.mpjpe, entry.mpjpe_nt, entry.geodist_deg) = (None, None, None);
+    entry.ci95 = Ci95::default();
+    entry.repeats = 0;
     text_null(entry, note);
 }
 
-fn text_null(entry: &mut Value, note: &str) {
-    for k in ["r_precision", "fid", "matching_score", "diversity"] {
-        entry[k] = Value::Null;
-    }
-    entry["note"] = json!(note);
+fn text_null(entry: &mut SubsetMetrics, note: &str) {
+    entry.r_precision = None;
+    (entry.fid, entry.matching_score, entry.diversity) = (None, None, None);
+    entry.note = Some(note.to_string());
 }
 
-/// A motion metric's key and how to read it.
-type Metric = (&'static str, fn(&MotionErrors) -> f64);
+/// How to read a motion metric.
+type Metric = fn(&MotionErrors) -> f64;
 
-fn motion_entry(entry: &mut Value, errors: &[MotionErrors]) {
+fn motion_entry(entry: &mut SubsetMetrics, errors: &[MotionErrors]) {
     let total: usize = errors.iter().map(|e| e.count).sum();
     let weighted = |f: fn(&MotionErrors) -> f64| {
         errors.iter().map(|e| f(e) * e.count as f64).sum::<f64>() / total.max(1) as f64
@@ -414,21 +429,15 @@ fn motion_entry(entry: &mut Value, errors: &[MotionErrors]) {
         let v: Vec<f64> = errors.iter().map(f).collect();
         mean_ci95(&v).1
     };
-    let metric: [Metric; 3] = [
-        ("mpjpe", |e| e.mpjpe),
-        ("mpjpe_nt", |e| e.mpjpe_nt),
-        ("geodist_deg", |e| e.geodist_deg),
-    ];
-    let mut ci = serde_json::Map::new();
-    for (k, f) in metric {
-        entry[k] = json!(weighted(f));
-        ci.insert(k.to_string(), json!(half(f)));
-    }
-    entry["ci95"] = Value::Object(ci);
+    let metric: [Metric; 3] = [|e| e.mpjpe, |e| e.mpjpe_nt, |e| e.geodist_deg];
+    let [mpjpe, mpjpe_nt, geodist] = metric.map(|f| (Some(weighted(f)), Some(half(f))));
+    (entry.mpjpe, entry.ci95.mpjpe) = mpjpe;
+    (entry.mpjpe_nt, entry.ci95.mpjpe_nt) = mpjpe_nt;
+    (entry.geodist_deg, entry.ci95.geodist_deg) = geodist;
 }
 
 fn embedding_entry(
-    entry: &mut Value,
+    entry: &mut SubsetMetrics,
     members: &[usize],
     space: &EvaluatorSpace,
     generated: &[Option<Vec<f32>>],
@@ -439,10 +448,9 @@ fn embedding_entry(
         Matrix::from_rows(&r)
     };
     let mut notes = Vec::new();
-    entry["repeats"] = json!(opts.repeats);
+    entry.repeats = opts.repeats;
     if members.len() < BATCH {
-        entry["fid"] = Value::Null;
-        entry["diversity"] = Value::Null;
+        (entry.fid, entry.diversity) = (None, None);
         notes.push(format!(
             "FID and diversity need at least {BATCH} clips, the subset has {}",
             members.len()
@@ -450,14 +458,13 @@ fn embedding_entry(
     } else {
         let real = rows(&space.real, members);
         let generated_m = rows(generated, members);
-        entry["fid"] = json!(metrics::fid(&real, &generated_m));
+        entry.fid = Some(metrics::fid(&real, &generated_m));
         let mut rng = Rng::new(opts.seed);
         let d: Vec<f64> = (0..opts.repeats)
             .filter_map(|_| metrics::diversity(&generated_m, DIVERSITY_PAIRS, &mut rng))
             .collect();
         let (m, h) = mean_ci95(&d);
-        entry["diversity"] = json!(m);
-        entry["ci95"]["diversity"] = json!(h);
+        (entry.diversity, entry.ci95.diversity) = (Some(m), Some(h));
     }
     let with_text: Vec<usize> = members
         .iter()
@@ -465,8 +472,7 @@ fn embedding_entry(
         .filter(|&i| !space.texts[i].is_empty())
         .collect();
     if with_text.len() < BATCH {
-        entry["r_precision"] = Value::Null;
-        entry["matching_score"] = Value::Null;
+        (entry.r_precision, entry.matching_score) = (None, None);
         notes.push(format!(
             "text metrics need at least {BATCH} clips with text, the subset has {}",
             with_text.len()
@@ -489,126 +495,13 @@ fn embedding_entry(
         };
         let r: Vec<(f64, f64)> = (0..3).map(|k| stat(&|x| x.r_precision[k])).collect();
         let (ms, ms_h) = stat(&|x| x.matching_score);
-        entry["r_precision"] = json!([r[0].0, r[1].0, r[2].0]);
-        entry["matching_score"] = json!(ms);
-        entry["ci95"]["r_precision"] = json!([r[0].1, r[1].1, r[2].1]);
-        entry["ci95"]["matching_score"] = json!(ms_h);
+        entry.r_precision = Some([r[0].0, r[1].0, r[2].0]);
+        entry.ci95.r_precision = Some([r[0].1, r[1].1, r[2].1]);
+        (entry.matching_score, entry.ci95.matching_score) = (Some(ms), Some(ms_h));
     }
     if !notes.is_empty() {
-        entry["note"] = json!(notes.join("; "));
+        entry.note = Some(notes.join("; "));
     }
-}
-
-/// The metrics of metrics.json as a table: one row per model, columns subset x {MPJPE,
-/// MPJPE-NT, GeoDist, R@1, R@3, FID}; `md` or `csv`.
-pub fn table(metrics: &Value, format: &str) -> String {
-    let models = metrics["models"].as_array().cloned().unwrap_or_default();
-    let mut subsets: Vec<String> = models
-        .iter()
-        .flat_map(|m| {
-            m["subsets"]
-                .as_object()
-                .map(|o| o.keys().cloned().collect::<Vec<_>>())
-                .unwrap_or_default()
-        })
-        .collect();
-    subsets.sort();
-    subsets.dedup();
-    let cols = ["MPJPE", "MPJPE-NT", "GeoDist", "R@1", "R@3", "FID"];
-    let mut header = vec!["model".to_string()];
-    for s in &subsets {
-        header.extend(cols.iter().map(|c| format!("{s} {c}")));
-    }
-    let mut lines = Vec::new();
-    let num = |v: &Value, digits: usize| {
-        v.as_f64()
-            .map_or("-".to_string(), |x| format!("{x:.digits$}"))
-    };
-    let truth = json!({"id": "ground truth", "subsets": metrics["ground_truth"]["subsets"]});
-    let rows = metrics["ground_truth"].is_object().then_some(&truth);
-    for m in rows.into_iter().chain(&models) {
-        let mut row = vec![m["id"].as_str().unwrap_or("?").to_string()];
-        for s in &subsets {
-            let e = &m["subsets"][s];
-            row.push(num(&e["mpjpe"], 4));
-            row.push(num(&e["mpjpe_nt"], 4));
-            row.push(num(&e["geodist_deg"], 2));
-            row.push(num(&e["r_precision"][0], 3));
-            row.push(num(&e["r_precision"][2], 3));
-            row.push(num(&e["fid"], 3));
-        }
-        lines.push(row);
-    }
-    if format == "csv" {
-        std::iter::once(header)
-            .chain(lines)
-            .map(|r| r.join(","))
-            .collect::<Vec<_>>()
-            .join("\n")
-            + "\n"
-    } else {
-        let mut out = format!(
-            "| {} |\n|{}\n",
-            header.join(" | "),
-            "---|".repeat(header.len())
-        );
-        for r in lines {
-            out.push_str(&format!("| {} |\n", r.join(" | ")));
-        }
-        out
-    }
-}
-
-/// Lower is better for these; higher for `r_precision`; `diversity` is not gated.
-const LOWER: [&str; 5] = ["mpjpe", "mpjpe_nt", "geodist_deg", "fid", "matching_score"];
-
-/// Every metric of `against` worse than `baseline`'s by more than `tolerance` (relative),
-/// in its own direction; a model, subset or metric of the baseline that `against` lacks
-/// (or has null) counts as a regression too.
-#[must_use]
-pub fn check(baseline: &Value, against: &Value, tolerance: f64) -> Vec<String> {
-    let mut out = Vec::new();
-    let empty = Vec::new();
-    let models = against["models"].as_array().unwrap_or(&empty);
-    for b in baseline["models"].as_array().unwrap_or(&empty) {
-        let id = b["id"].as_str().unwrap_or("?");
-        let Some(a) = models.iter().find(|m| m["id"] == b["id"]) else {
-            out.push(format!("{id}: missing"));
-            continue;
-        };
-        for (subset, bs) in b["subsets"].as_object().into_iter().flatten() {
-            let as_ = &a["subsets"][subset];
-            let mut pairs: Vec<(String, &Value, &Value, bool)> = LOWER
-                .iter()
-                .map(|k| (k.to_string(), &bs[*k], &as_[*k], true))
-                .collect();
-            for k in 0..3 {
-                pairs.push((
-                    format!("r_precision@{}", k + 1),
-                    &bs["r_precision"][k],
-                    &as_["r_precision"][k],
-                    false,
-                ));
-            }
-            for (name, bv, av, lower) in pairs {
-                let Some(bx) = bv.as_f64() else { continue };
-                let Some(ax) = av.as_f64() else {
-                    out.push(format!("{id} {subset} {name}: {bx} -> null"));
-                    continue;
-                };
-                let slack = tolerance * bx.abs();
-                let worse = if lower {
-                    ax > bx + slack
-                } else {
-                    ax < bx - slack
-                };
-                if worse {
-                    out.push(format!("{id} {subset} {name}: {bx} -> {ax}"));
-                }
-            }
-        }
-    }
-    out
 }
 
 /// The fraction of positions at which two code sequences of one shape differ.
@@ -647,7 +540,7 @@ pub fn transfer_metrics(
     model: &mut Tokenizer,
     set: &EvalSet,
     aug: &EvalSet,
-) -> Result<Value, EvalError> {
+) -> Result<TransferMetrics, EvalError> {
     let by_id: HashMap<&str, usize> = set
         .clips
         .iter()
@@ -724,14 +617,16 @@ pub fn transfer_metrics(
             }
         }
     }
-    Ok(json!({
-        "pairs": errors.len(),
-        "skipped": skipped,
-        "mpjpe_shared": (!errors.is_empty()).then_some(mean),
-        "ci95": {"mpjpe_shared": half},
-        "distance_pearson_r": pearson(&before, &after),
-        "distance_pairs": before.len(),
-    }))
+    Ok(TransferMetrics {
+        pairs: errors.len(),
+        skipped,
+        mpjpe_shared: (!errors.is_empty()).then_some(mean),
+        ci95: TransferCi95 {
+            mpjpe_shared: Some(half),
+        },
+        distance_pearson_r: pearson(&before, &after),
+        distance_pairs: before.len(),
+    })
 }
 
 #[cfg(test)]
@@ -747,26 +642,5 @@ mod tests {
         assert!((r + 1.0).abs() < 1e-12);
         assert_eq!(pearson(&x, &[2.0; 4]), None);
         assert_eq!(pearson(&x[..2], &x[..2]), None);
-    }
-
-    #[test]
-    fn check_goes_by_each_metrics_direction() {
-        let base = json!({"models": [{"id": "m", "subsets": {"h": {
-            "mpjpe": 1.0, "fid": 2.0, "r_precision": [0.5, 0.6, 0.7], "diversity": 3.0}}}]});
-        let same = check(&base, &base, 0.02);
-        assert!(same.is_empty(), "{same:?}");
-        let mut worse = base.clone();
-        worse["models"][0]["subsets"]["h"]["mpjpe"] = json!(1.03);
-        worse["models"][0]["subsets"]["h"]["r_precision"] = json!([0.48, 0.6, 0.7]);
-        worse["models"][0]["subsets"]["h"]["diversity"] = json!(0.1);
-        let found = check(&base, &worse, 0.02);
-        assert_eq!(found.len(), 2, "{found:?}");
-        assert!(found[0].contains("h mpjpe") && found[1].contains("r_precision@1"));
-        let mut better = base.clone();
-        better["models"][0]["subsets"]["h"]["mpjpe"] = json!(0.5);
-        better["models"][0]["subsets"]["h"]["fid"] = json!(1.0);
-        assert!(check(&base, &better, 0.02).is_empty());
-        let gone = json!({"models": []});
-        assert_eq!(check(&base, &gone, 0.02), ["m: missing"]);
     }
 }

@@ -8,6 +8,7 @@ pub mod embedding;
 pub mod eval;
 pub mod linalg;
 pub mod motion;
+pub mod report;
 
 pub use embedding::{Retrieval, Rng, diversity, fid, mean_ci95, retrieval};
 pub use linalg::Matrix;

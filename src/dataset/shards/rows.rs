@@ -1,4 +1,7 @@
-//! Rows of the three shard types and their DataFrame schemas.
+//! Rows of the three shard types and their columns: one table per row type ([`MOTION`],
+//! [`SKELETON`], [`REJECT`]) names each column, its type and the row field it holds, and
+//! drives the writer, the reader and so the schema. A null in a required column is an error
+//! naming the shard, the row and the column.
 
 use std::collections::HashMap;
 use std::path::Path;
@@ -9,7 +12,7 @@ use super::{ShardError, read_parquet, write_parquet};
 use crate::model::SkeletonInput;
 
 /// One clip: a row of `motions-NNNNN.parquet` (CONTRACTS.md "Shards").
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct MotionRow {
     pub id: String,
     pub source: String,
@@ -42,7 +45,7 @@ pub struct MotionRow {
 }
 
 /// One cleaned skeleton: a row of `skeletons.parquet`.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct SkeletonRow {
     pub skeleton: String,
     pub names: Vec<String>,
@@ -100,7 +103,7 @@ impl SkeletonRow {
 }
 
 /// An input that did not become a clip: a row of `rejects.parquet`.
-#[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord)]
+#[derive(Clone, Debug, Default, PartialEq, Eq, PartialOrd, Ord)]
 pub struct RejectRow {
     pub raw_path: String,
     /// `read`, a pass name, `window` or `dedupe`.
@@ -113,7 +116,7 @@ fn strings(name: &str, values: impl Iterator<Item = impl AsRef<str>>) -> Column 
     Column::new(name.into(), v)
 }
 
-fn string_lists<'a>(name: &str, n: usize, values: impl Iterator<Item = &'a Vec<String>>) -> Column {
+fn string_lists<'a>(name: &str, n: usize, values: impl Iterator<Item = &'a [String]>) -> Column {
     let mut b = ListStringChunkedBuilder::new(name.into(), n, n * 4);
     for v in values {
         b.append_values_iter(v.iter().map(String::as_str));
@@ -147,355 +150,354 @@ fn i32_lists<'a>(name: &str, n: usize, values: impl Iterator<Item = &'a [i32]>) 
     b.finish().into_series().into_column()
 }
 
-fn frame(path: &Path, columns: Vec<Column>) -> Result<DataFrame, ShardError> {
+/// How a column reads and writes its row field.
+enum Field<R> {
+    Str(fn(&R) -> &str, fn(&mut R, String)),
+    /// Nullable; all null where the column is absent (shards written before it).
+    OptStr(fn(&R) -> Option<&str>, fn(&mut R, Option<String>)),
+    F64(fn(&R) -> f64, fn(&mut R, f64)),
+    I64(fn(&R) -> i64, fn(&mut R, i64)),
+    Strs(fn(&R) -> &[String], fn(&mut R, Vec<String>)),
+    I32s(fn(&R) -> &[i32], fn(&mut R, Vec<i32>)),
+    F32s(fn(&R) -> &[f32], fn(&mut R, Vec<f32>)),
+    F64s(fn(&R) -> &[f64], fn(&mut R, Vec<f64>)),
+}
+
+/// A column of a shard: its name, its field, and whether a shard may lack it (then every
+/// row keeps the field's default).
+pub struct Col<R: 'static> {
+    pub name: &'static str,
+    field: Field<R>,
+    optional: bool,
+}
+
+const fn col<R>(name: &'static str, field: Field<R>) -> Col<R> {
+    Col {
+        name,
+        field,
+        optional: false,
+    }
+}
+
+/// The columns of `motions-NNNNN.parquet`, in order.
+pub static MOTION: &[Col<MotionRow>] = &[
+    col("id", Field::Str(|r| &r.id, |r, v| r.id = v)),
+    col("source", Field::Str(|r| &r.source, |r, v| r.source = v)),
+    col("subset", Field::Str(|r| &r.subset, |r, v| r.subset = v)),
+    col("species", Field::Str(|r| &r.species, |r, v| r.species = v)),
+    col("split", Field::Str(|r| &r.split, |r, v| r.split = v)),
+    col(
+        "skeleton",
+        Field::Str(|r| &r.skeleton, |r, v| r.skeleton = v),
+    ),
+    col("fps", Field::F64(|r| r.fps, |r, v| r.fps = v)),
+    col("frames", Field::I64(|r| r.frames, |r, v| r.frames = v)),
+    col("joints", Field::I64(|r| r.joints, |r, v| r.joints = v)),
+    col("theta", Field::F32s(|r| &r.theta, |r, v| r.theta = v)),
+    col(
+        "start_position",
+        Field::F64s(
+            |r| &r.start_position,
+            |r, v| {
+                for (k, x) in v.into_iter().take(3).enumerate() {
+                    r.start_position[k] = x;
+                }
+            },
+        ),
+    ),
+    col("texts", Field::Strs(|r| &r.texts, |r, v| r.texts = v)),
+    col(
+        "raw_path",
+        Field::Str(|r| &r.raw_path, |r, v| r.raw_path = v),
+    ),
+    col(
+        "raw_start_frame",
+        Field::I64(|r| r.raw_start_frame, |r, v| r.raw_start_frame = v),
+    ),
+    col(
+        "raw_sha256",
+        Field::Str(|r| &r.raw_sha256, |r, v| r.raw_sha256 = v),
+    ),
+    col("passes", Field::Strs(|r| &r.passes, |r, v| r.passes = v)),
+    col(
+        "duplicate_of",
+        Field::OptStr(|r| r.duplicate_of.as_deref(), |r, v| r.duplicate_of = v),
+    ),
+    col(
+        "diameter_raw",
+        Field::F64(|r| r.diameter_raw, |r, v| r.diameter_raw = v),
+    ),
+    col(
+        "content_hash",
+        Field::Str(|r| &r.content_hash, |r, v| r.content_hash = v),
+    ),
+    Col {
+        optional: true,
+        ..col(
+            "augmented_from",
+            Field::OptStr(|r| r.augmented_from.as_deref(), |r, v| r.augmented_from = v),
+        )
+    },
+    Col {
+        optional: true,
+        ..col(
+            "augmentation",
+            Field::OptStr(|r| r.augmentation.as_deref(), |r, v| r.augmentation = v),
+        )
+    },
+];
+
+/// The columns of `skeletons.parquet`, in order.
+pub static SKELETON: &[Col<SkeletonRow>] = &[
+    col(
+        "skeleton",
+        Field::Str(|r| &r.skeleton, |r, v| r.skeleton = v),
+    ),
+    col("names", Field::Strs(|r| &r.names, |r, v| r.names = v)),
+    col(
+        "canonical_names",
+        Field::Strs(|r| &r.canonical_names, |r, v| r.canonical_names = v),
+    ),
+    col("parents", Field::I32s(|r| &r.parents, |r, v| r.parents = v)),
+    col("offsets", Field::F32s(|r| &r.offsets, |r, v| r.offsets = v)),
+    col(
+        "diameter_raw",
+        Field::F64(|r| r.diameter_raw, |r, v| r.diameter_raw = v),
+    ),
+    col("subset", Field::Str(|r| &r.subset, |r, v| r.subset = v)),
+    col("species", Field::Str(|r| &r.species, |r, v| r.species = v)),
+    col(
+        "rotation_orders",
+        Field::Strs(|r| &r.rotation_orders, |r, v| r.rotation_orders = v),
+    ),
+    col(
+        "end_site_parents",
+        Field::I32s(|r| &r.end_site_parents, |r, v| r.end_site_parents = v),
+    ),
+    col(
+        "end_site_offsets",
+        Field::F32s(|r| &r.end_site_offsets, |r, v| r.end_site_offsets = v),
+    ),
+    Col {
+        optional: true,
+        ..col(
+            "name_embeddings",
+            Field::F32s(|r| &r.name_embeddings, |r, v| r.name_embeddings = v),
+        )
+    },
+];
+
+/// The columns of `rejects.parquet`, in order.
+pub static REJECT: &[Col<RejectRow>] = &[
+    col(
+        "raw_path",
+        Field::Str(|r| &r.raw_path, |r, v| r.raw_path = v),
+    ),
+    col("stage", Field::Str(|r| &r.stage, |r, v| r.stage = v)),
+    col("reason", Field::Str(|r| &r.reason, |r, v| r.reason = v)),
+];
+
+/// The rows as a DataFrame of `cols`.
+fn frame<R>(path: &Path, cols: &[Col<R>], rows: &[R]) -> Result<DataFrame, ShardError> {
+    let n = rows.len();
+    let columns = cols
+        .iter()
+        .map(|c| {
+            let name = c.name;
+            match c.field {
+                Field::Str(get, _) => strings(name, rows.iter().map(get)),
+                Field::OptStr(get, _) => {
+                    Column::new(name.into(), rows.iter().map(get).collect::<Vec<_>>())
+                }
+                Field::F64(get, _) => {
+                    Column::new(name.into(), rows.iter().map(get).collect::<Vec<_>>())
+                }
+                Field::I64(get, _) => {
+                    Column::new(name.into(), rows.iter().map(get).collect::<Vec<_>>())
+                }
+                Field::Strs(get, _) => string_lists(name, n, rows.iter().map(get)),
+                Field::I32s(get, _) => i32_lists(name, n, rows.iter().map(get)),
+                Field::F32s(get, _) => f32_lists(name, n, rows.iter().map(get)),
+                Field::F64s(get, _) => f64_lists(name, n, rows.iter().map(get)),
+            }
+        })
+        .collect();
     DataFrame::new_infer_height(columns).map_err(super::polars_err(path))
+}
+
+/// Writes `rows` as a shard of `cols` (atomically, see [`write_parquet`]).
+fn write<R>(path: &Path, cols: &[Col<R>], rows: &[R]) -> Result<(), ShardError> {
+    write_parquet(path, &mut frame(path, cols, rows)?)
+}
+
+/// A column's values, with errors that name the shard, the column and the row of a null.
+struct Values<'a> {
+    path: &'a Path,
+    column: &'static str,
+}
+
+impl Values<'_> {
+    fn err(&self, message: impl ToString) -> ShardError {
+        ShardError::Column {
+            path: self.path.display().to_string(),
+            column: self.column.into(),
+            message: message.to_string(),
+        }
+    }
+
+    fn required<T>(&self, row: usize, v: Option<T>) -> Result<T, ShardError> {
+        v.ok_or_else(|| self.err(format!("row {row}: null in a required column")))
+    }
+
+    /// Each row's list, its items read by `item`.
+    fn lists<T>(
+        &self,
+        c: &Column,
+        item: impl Fn(&Series) -> PolarsResult<Vec<Option<T>>>,
+        mut set: impl FnMut(usize, Vec<T>),
+    ) -> Result<(), ShardError> {
+        let l = c.list().map_err(|e| self.err(e))?;
+        for i in 0..l.len() {
+            let series = self.required(i, l.get_as_series(i))?;
+            let items = item(&series).map_err(|e| self.err(e))?;
+            let items = items
+                .into_iter()
+                .map(|v| self.required(i, v))
+                .collect::<Result<Vec<T>, _>>()?;
+            set(i, items);
+        }
+        Ok(())
+    }
+}
+
+/// Reads a shard of `cols` into rows.
+fn read<R: Default + Clone>(path: &Path, cols: &[Col<R>]) -> Result<Vec<R>, ShardError> {
+    let df = read_parquet(path, None)?;
+    let mut rows = vec![R::default(); df.height()];
+    for c in cols {
+        let v = Values {
+            path,
+            column: c.name,
+        };
+        let column = match df.column(c.name) {
+            Ok(column) => column,
+            Err(_) if c.optional => continue,
+            Err(e) => return Err(v.err(e)),
+        };
+        match c.field {
+            Field::Str(_, set) => {
+                let s = column.str().map_err(|e| v.err(e))?;
+                for (i, x) in s.iter().enumerate() {
+                    set(&mut rows[i], v.required(i, x)?.to_string());
+                }
+            }
+            Field::OptStr(_, set) => {
+                let s = column.str().map_err(|e| v.err(e))?;
+                for (i, x) in s.iter().enumerate() {
+                    set(&mut rows[i], x.map(str::to_string));
+                }
+            }
+            Field::F64(_, set) => {
+                let s = column.f64().map_err(|e| v.err(e))?;
+                for (i, x) in s.iter().enumerate() {
+                    set(&mut rows[i], v.required(i, x)?);
+                }
+            }
+            Field::I64(_, set) => {
+                let s = column.i64().map_err(|e| v.err(e))?;
+                for (i, x) in s.iter().enumerate() {
+                    set(&mut rows[i], v.required(i, x)?);
+                }
+            }
+            Field::Strs(_, set) => v.lists(
+                column,
+                |s| Ok(s.str()?.iter().map(|x| x.map(str::to_string)).collect()),
+                |i, x| set(&mut rows[i], x),
+            )?,
+            Field::I32s(_, set) => v.lists(
+                column,
+                |s| Ok(s.i32()?.iter().collect()),
+                |i, x| set(&mut rows[i], x),
+            )?,
+            Field::F32s(_, set) => v.lists(
+                column,
+                |s| Ok(s.f32()?.iter().collect()),
+                |i, x| set(&mut rows[i], x),
+            )?,
+            Field::F64s(_, set) => v.lists(
+                column,
+                |s| Ok(s.f64()?.iter().collect()),
+                |i, x| set(&mut rows[i], x),
+            )?,
+        }
+    }
+    Ok(rows)
 }
 
 /// Writes clips as one `motions-NNNNN.parquet` shard.
 pub fn write_motions(path: &Path, rows: &[MotionRow]) -> Result<(), ShardError> {
-    let n = rows.len();
-    let mut df = frame(
-        path,
-        vec![
-            strings("id", rows.iter().map(|r| &r.id)),
-            strings("source", rows.iter().map(|r| &r.source)),
-            strings("subset", rows.iter().map(|r| &r.subset)),
-            strings("species", rows.iter().map(|r| &r.species)),
-            strings("split", rows.iter().map(|r| &r.split)),
-            strings("skeleton", rows.iter().map(|r| &r.skeleton)),
-            Column::new("fps".into(), rows.iter().map(|r| r.fps).collect::<Vec<_>>()),
-            Column::new(
-                "frames".into(),
-                rows.iter().map(|r| r.frames).collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "joints".into(),
-                rows.iter().map(|r| r.joints).collect::<Vec<_>>(),
-            ),
-            f32_lists("theta", n, rows.iter().map(|r| r.theta.as_slice())),
-            f64_lists(
-                "start_position",
-                n,
-                rows.iter().map(|r| &r.start_position[..]),
-            ),
-            string_lists("texts", n, rows.iter().map(|r| &r.texts)),
-            strings("raw_path", rows.iter().map(|r| &r.raw_path)),
-            Column::new(
-                "raw_start_frame".into(),
-                rows.iter().map(|r| r.raw_start_frame).collect::<Vec<_>>(),
-            ),
-            strings("raw_sha256", rows.iter().map(|r| &r.raw_sha256)),
-            string_lists("passes", n, rows.iter().map(|r| &r.passes)),
-            Column::new(
-                "duplicate_of".into(),
-                rows.iter()
-                    .map(|r| r.duplicate_of.clone())
-                    .collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "diameter_raw".into(),
-                rows.iter().map(|r| r.diameter_raw).collect::<Vec<_>>(),
-            ),
-            strings("content_hash", rows.iter().map(|r| &r.content_hash)),
-            Column::new(
-                "augmented_from".into(),
-                rows.iter()
-                    .map(|r| r.augmented_from.clone())
-                    .collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "augmentation".into(),
-                rows.iter()
-                    .map(|r| r.augmentation.clone())
-                    .collect::<Vec<_>>(),
-            ),
-        ],
-    )?;
-    write_parquet(path, &mut df)
+    write(path, MOTION, rows)
 }
 
 /// Writes `skeletons.parquet`.
 pub fn write_skeletons(path: &Path, rows: &[SkeletonRow]) -> Result<(), ShardError> {
-    let n = rows.len();
-    let mut df = frame(
-        path,
-        vec![
-            strings("skeleton", rows.iter().map(|r| &r.skeleton)),
-            string_lists("names", n, rows.iter().map(|r| &r.names)),
-            string_lists(
-                "canonical_names",
-                n,
-                rows.iter().map(|r| &r.canonical_names),
-            ),
-            i32_lists("parents", n, rows.iter().map(|r| r.parents.as_slice())),
-            f32_lists("offsets", n, rows.iter().map(|r| r.offsets.as_slice())),
-            Column::new(
-                "diameter_raw".into(),
-                rows.iter().map(|r| r.diameter_raw).collect::<Vec<_>>(),
-            ),
-            strings("subset", rows.iter().map(|r| &r.subset)),
-            strings("species", rows.iter().map(|r| &r.species)),
-            string_lists(
-                "rotation_orders",
-                n,
-                rows.iter().map(|r| &r.rotation_orders),
-            ),
-            i32_lists(
-                "end_site_parents",
-                n,
-                rows.iter().map(|r| r.end_site_parents.as_slice()),
-            ),
-            f32_lists(
-                "end_site_offsets",
-                n,
-                rows.iter().map(|r| r.end_site_offsets.as_slice()),
-            ),
-            f32_lists(
-                "name_embeddings",
-                n,
-                rows.iter().map(|r| r.name_embeddings.as_slice()),
-            ),
-        ],
-    )?;
-    write_parquet(path, &mut df)
+    write(path, SKELETON, rows)
 }
 
 /// Writes `rejects.parquet`.
 pub fn write_rejects(path: &Path, rows: &[RejectRow]) -> Result<(), ShardError> {
-    let mut df = frame(
-        path,
-        vec![
-            strings("raw_path", rows.iter().map(|r| &r.raw_path)),
-            strings("stage", rows.iter().map(|r| &r.stage)),
-            strings("reason", rows.iter().map(|r| &r.reason)),
-        ],
-    )?;
-    write_parquet(path, &mut df)
-}
-
-/// Column access with errors that name the file and the column.
-struct Reader<'a> {
-    path: &'a Path,
-    df: DataFrame,
-}
-
-impl Reader<'_> {
-    fn err(&self, column: &str, e: impl ToString) -> ShardError {
-        ShardError::Column {
-            path: self.path.display().to_string(),
-            column: column.into(),
-            message: e.to_string(),
-        }
-    }
-
-    fn strings(&self, name: &str) -> Result<Vec<String>, ShardError> {
-        let c = self.df.column(name).map_err(|e| self.err(name, e))?;
-        let s = c.str().map_err(|e| self.err(name, e))?;
-        Ok(s.iter()
-            .map(|v| v.unwrap_or_default().to_string())
-            .collect())
-    }
-
-    /// Nullable strings; all null where the column is absent (shards written before it).
-    fn opt_strings(&self, name: &str) -> Result<Vec<Option<String>>, ShardError> {
-        let Ok(c) = self.df.column(name) else {
-            return Ok(vec![None; self.df.height()]);
-        };
-        let s = c.str().map_err(|e| self.err(name, e))?;
-        Ok(s.iter().map(|v| v.map(str::to_string)).collect())
-    }
-
-    fn f64s(&self, name: &str) -> Result<Vec<f64>, ShardError> {
-        let c = self.df.column(name).map_err(|e| self.err(name, e))?;
-        let s = c.f64().map_err(|e| self.err(name, e))?;
-        Ok(s.iter().map(|v| v.unwrap_or(f64::NAN)).collect())
-    }
-
-    fn i64s(&self, name: &str) -> Result<Vec<i64>, ShardError> {
-        let c = self.df.column(name).map_err(|e| self.err(name, e))?;
-        let s = c.i64().map_err(|e| self.err(name, e))?;
-        Ok(s.iter().map(|v| v.unwrap_or(0)).collect())
-    }
-
-    fn lists(&self, name: &str) -> Result<Vec<Series>, ShardError> {
-        let c = self.df.column(name).map_err(|e| self.err(name, e))?;
-        let l = c.list().map_err(|e| self.err(name, e))?;
-        Ok((0..l.len())
-            .map(|i| l.get_as_series(i).unwrap_or_default())
-            .collect())
-    }
-
-    fn string_lists(&self, name: &str) -> Result<Vec<Vec<String>>, ShardError> {
-        self.lists(name)?
-            .iter()
-            .map(|s| {
-                let s = s.str().map_err(|e| self.err(name, e))?;
-                Ok(s.iter()
-                    .map(|v| v.unwrap_or_default().to_string())
-                    .collect())
-            })
-            .collect()
-    }
-
-    fn f32_lists(&self, name: &str) -> Result<Vec<Vec<f32>>, ShardError> {
-        self.lists(name)?
-            .iter()
-            .map(|s| {
-                let s = s.f32().map_err(|e| self.err(name, e))?;
-                Ok(s.iter().map(|v| v.unwrap_or_default()).collect())
-            })
-            .collect()
-    }
-
-    fn f64_lists(&self, name: &str) -> Result<Vec<Vec<f64>>, ShardError> {
-        self.lists(name)?
-            .iter()
-            .map(|s| {
-                let s = s.f64().map_err(|e| self.err(name, e))?;
-                Ok(s.iter().map(|v| v.unwrap_or_default()).collect())
-            })
-            .collect()
-    }
-
-    fn i32_lists(&self, name: &str) -> Result<Vec<Vec<i32>>, ShardError> {
-        self.lists(name)?
-            .iter()
-            .map(|s| {
-                let s = s.i32().map_err(|e| self.err(name, e))?;
-                Ok(s.iter().map(|v| v.unwrap_or_default()).collect())
-            })
-            .collect()
-    }
-}
-
-fn reader(path: &Path) -> Result<Reader<'_>, ShardError> {
-    Ok(Reader {
-        path,
-        df: read_parquet(path, None)?,
-    })
+    write(path, REJECT, rows)
 }
 
 /// Reads a `motions-NNNNN.parquet` shard.
 pub fn read_motions(path: &Path) -> Result<Vec<MotionRow>, ShardError> {
-    let r = reader(path)?;
-    let (id, source, subset, species) = (
-        r.strings("id")?,
-        r.strings("source")?,
-        r.strings("subset")?,
-        r.strings("species")?,
-    );
-    let (split, skeleton, fps, frames, joints) = (
-        r.strings("split")?,
-        r.strings("skeleton")?,
-        r.f64s("fps")?,
-        r.i64s("frames")?,
-        r.i64s("joints")?,
-    );
-    let (theta, start, texts, raw_path) = (
-        r.f32_lists("theta")?,
-        r.f64_lists("start_position")?,
-        r.string_lists("texts")?,
-        r.strings("raw_path")?,
-    );
-    let diameter = r.f64s("diameter_raw")?;
-    let (raw_start, sha, passes, dup, content) = (
-        r.i64s("raw_start_frame")?,
-        r.strings("raw_sha256")?,
-        r.string_lists("passes")?,
-        r.opt_strings("duplicate_of")?,
-        r.strings("content_hash")?,
-    );
-    let (augmented_from, augmentation) = (
-        r.opt_strings("augmented_from")?,
-        r.opt_strings("augmentation")?,
-    );
-    let mut out = Vec::with_capacity(id.len());
-    let mut theta = theta.into_iter();
-    let mut texts = texts.into_iter();
-    let mut passes = passes.into_iter();
-    for i in 0..id.len() {
-        let s = &start[i];
-        out.push(MotionRow {
-            id: id[i].clone(),
-            source: source[i].clone(),
-            subset: subset[i].clone(),
-            species: species[i].clone(),
-            split: split[i].clone(),
-            skeleton: skeleton[i].clone(),
-            fps: fps[i],
-            frames: frames[i],
-            joints: joints[i],
-            theta: theta.next().unwrap_or_default(),
-            start_position: [s[0], s[1], s[2]],
-            texts: texts.next().unwrap_or_default(),
-            raw_path: raw_path[i].clone(),
-            raw_start_frame: raw_start[i],
-            raw_sha256: sha[i].clone(),
-            passes: passes.next().unwrap_or_default(),
-            duplicate_of: dup[i].clone(),
-            diameter_raw: diameter[i],
-            content_hash: content[i].clone(),
-            augmented_from: augmented_from[i].clone(),
-            augmentation: augmentation[i].clone(),
-        });
-    }
-    Ok(out)
+    read(path, MOTION)
 }
 
 /// Reads `skeletons.parquet`.
 pub fn read_skeletons(path: &Path) -> Result<Vec<SkeletonRow>, ShardError> {
-    let r = reader(path)?;
-    let (skeleton, names, canonical, parents, offsets) = (
-        r.strings("skeleton")?,
-        r.string_lists("names")?,
-        r.string_lists("canonical_names")?,
-        r.i32_lists("parents")?,
-        r.f32_lists("offsets")?,
-    );
-    let (diameter, subset, species, orders, es_parents, es_offsets) = (
-        r.f64s("diameter_raw")?,
-        r.strings("subset")?,
-        r.strings("species")?,
-        r.string_lists("rotation_orders")?,
-        r.i32_lists("end_site_parents")?,
-        r.f32_lists("end_site_offsets")?,
-    );
-    let embeddings = if r.df.column("name_embeddings").is_ok() {
-        r.f32_lists("name_embeddings")?
-    } else {
-        vec![Vec::new(); skeleton.len()]
-    };
-    Ok((0..skeleton.len())
-        .map(|i| SkeletonRow {
-            skeleton: skeleton[i].clone(),
-            names: names[i].clone(),
-            canonical_names: canonical[i].clone(),
-            parents: parents[i].clone(),
-            offsets: offsets[i].clone(),
-            diameter_raw: diameter[i],
-            subset: subset[i].clone(),
-            species: species[i].clone(),
-            rotation_orders: orders[i].clone(),
-            end_site_parents: es_parents[i].clone(),
-            end_site_offsets: es_offsets[i].clone(),
-            name_embeddings: embeddings[i].clone(),
-        })
-        .collect())
+    read(path, SKELETON)
 }
 
 /// Reads `rejects.parquet`.
 pub fn read_rejects(path: &Path) -> Result<Vec<RejectRow>, ShardError> {
-    let r = reader(path)?;
-    let (raw_path, stage, reason) = (
-        r.strings("raw_path")?,
-        r.strings("stage")?,
-        r.strings("reason")?,
-    );
-    Ok((0..raw_path.len())
-        .map(|i| RejectRow {
-            raw_path: raw_path[i].clone(),
-            stage: stage[i].clone(),
-            reason: reason[i].clone(),
-        })
-        .collect())
+    read(path, REJECT)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rows_round_trip_and_a_null_in_a_required_column_names_shard_row_and_column() {
+        let dir = std::env::temp_dir().join(format!("uvu-rows-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("motions-00000.parquet");
+        let rows: Vec<MotionRow> = (0..3)
+            .map(|i| MotionRow {
+                id: format!("bvh/a#{i}"),
+                fps: 30.0,
+                frames: 2,
+                joints: 1,
+                theta: vec![0.5; 18],
+                start_position: [1.0, 2.0, 3.0],
+                texts: vec!["walk".into()],
+                augmented_from: (i == 1).then(|| "bvh/b#0".to_string()),
+                ..MotionRow::default()
+            })
+            .collect();
+        write_motions(&path, &rows).unwrap();
+        assert_eq!(read_motions(&path).unwrap(), rows);
+        // The same shard with row 2's fps null.
+        let mut df = read_parquet(&path, None).unwrap();
+        let fps = Column::new("fps".into(), [Some(30.0), Some(30.0), None]);
+        df.with_column(fps).unwrap();
+        write_parquet(&path, &mut df).unwrap();
+        let err = read_motions(&path).unwrap_err().to_string();
+        assert!(
+            err.ends_with("motions-00000.parquet: column fps: row 2: null in a required column"),
+            "{err}"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }

@@ -1,0 +1,390 @@
+//! The dataset commands: `uvu build`, `merge`, `stats`, `export`, `augment`, `passes`.
+
+use std::path::PathBuf;
+
+use anyhow::{Result, bail};
+use uvu::augment::AugmentOptions;
+use uvu::clean::config::LoadedPipeline;
+use uvu::dataset::build::{self, BuildOptions, Summary};
+use uvu::dataset::{Cell, Table};
+
+use super::{Bar, write_bvh};
+
+/// The raw sources `uvu build` reads (the first part of every clip id).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Source {
+    Bvh,
+    Humanml3d,
+    Objaverse,
+    Truebones,
+}
+
+impl Source {
+    /// The name in clip ids and pipeline files.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Source::Bvh => "bvh",
+            Source::Humanml3d => "humanml3d",
+            Source::Objaverse => "objaverse",
+            Source::Truebones => "truebones",
+        }
+    }
+}
+
+#[derive(clap::Args)]
+pub struct BuildArgs {
+    /// The source kind, the first part of every clip id. It picks the files read:
+    /// bvh: every .bvh under --input; objaverse: .glb, .gltf, .fbx, .bvh; truebones:
+    /// .fbx, .bvh, the species from each file's first folder (FBX and glTF give one clip
+    /// per take, with ids SOURCE/RELPATH:TAKE#WINDOW). humanml3d: --input holds
+    /// index.csv, amass/**.npz (the AMASS root: the index's ./pose_data/X.npy is
+    /// amass/X.npz), texts/NAME.txt (captions, optional) and train.txt / val.txt /
+    /// test.txt (HumanML3D's split).
+    #[arg(long, value_enum)]
+    pub source: Source,
+    /// The raw folder (searched recursively; see --source for its layout).
+    #[arg(long)]
+    pub input: PathBuf,
+    /// The dataset folder to write.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// The pipeline file (pipelines/*.toml); default: the source's built-in one
+    /// (pipelines/bvh.toml or pipelines/humanml3d.toml).
+    #[arg(long)]
+    pub pipeline: Option<PathBuf>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Build only part I of N (0-based), for N machines; join them with `uvu merge`.
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<String>,
+    /// Files per chunk (the unit of resuming and of --shard).
+    #[arg(long, default_value_t = 256, hide = true)]
+    pub chunk_files: usize,
+    /// Print the summary as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+impl TryFrom<&BuildArgs> for BuildOptions {
+    type Error = anyhow::Error;
+
+    fn try_from(a: &BuildArgs) -> Result<BuildOptions> {
+        let source = a.source.name();
+        let pipeline = match &a.pipeline {
+            Some(p) => LoadedPipeline::load(p)?,
+            None => LoadedPipeline::builtin_for(source),
+        };
+        Ok(BuildOptions {
+            source: source.to_string(),
+            input: a.input.clone(),
+            out: a.out.clone(),
+            pipeline,
+            shard: a.shard.as_deref().map(parse_shard).transpose()?,
+            chunk_files: a.chunk_files,
+        })
+    }
+}
+
+/// `uvu build`.
+pub fn build(a: &BuildArgs) -> Result<()> {
+    let opts = BuildOptions::try_from(a)?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(a.jobs.unwrap_or(0))
+        .build()?;
+    let bar = Bar::new(a.json, "files");
+    let summary = pool.install(|| build::build(&opts, &bar))?;
+    bar.0.finish_and_clear();
+    print_summary(&summary, a.json)
+}
+
+#[derive(clap::Args)]
+pub struct MergeArgs {
+    /// A worker's output folder (repeat for each).
+    #[arg(long = "data", required = true)]
+    pub data: Vec<PathBuf>,
+    /// The dataset folder to write.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Print the summary as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `uvu merge`.
+pub fn merge(a: &MergeArgs) -> Result<()> {
+    let summary = build::merge(&a.data, &a.out)?;
+    print_summary(&summary, a.json)
+}
+
+#[derive(clap::Args)]
+pub struct StatsArgs {
+    /// The dataset folder.
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Print the tables as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(clap::Args)]
+pub struct ExportArgs {
+    /// The dataset folder.
+    #[arg(long)]
+    pub data: PathBuf,
+    /// The clip id, e.g. `bvh/cmu/02_01#0`.
+    #[arg(long)]
+    pub clip: String,
+    /// The BVH file to write.
+    #[arg(short = 'o', long = "output")]
+    pub output: PathBuf,
+    /// Use the canonical joint names instead of the raw ones.
+    #[arg(long)]
+    pub canonical_names: bool,
+}
+
+/// `uvu export`.
+pub fn export(a: &ExportArgs) -> Result<()> {
+    let motion = uvu::dataset::export_clip(&a.data, &a.clip, a.canonical_names)?;
+    write_bvh(&motion, &a.output)
+}
+
+#[derive(clap::Args)]
+pub struct AugmentArgs {
+    /// The dataset folder to read (from `uvu build` or `uvu merge`).
+    #[arg(long)]
+    pub data: PathBuf,
+    /// The dataset folder to write.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Rest-pose variants per clip (frames drawn from the seed).
+    #[arg(long, value_name = "K", default_value_t = 0)]
+    pub rest_pose: usize,
+    /// A mirrored copy of every clip.
+    #[arg(long)]
+    pub mirror: bool,
+    /// Topology variants per clip.
+    #[arg(long, value_name = "K", default_value_t = 0)]
+    pub topology: usize,
+    /// The seed of every random choice.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Print the summary as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+impl TryFrom<&AugmentArgs> for AugmentOptions {
+    type Error = anyhow::Error;
+
+    fn try_from(a: &AugmentArgs) -> Result<AugmentOptions> {
+        if a.rest_pose == 0 && !a.mirror && a.topology == 0 {
+            bail!("nothing to do: give --rest-pose K, --mirror and/or --topology K");
+        }
+        Ok(AugmentOptions {
+            rest_pose: a.rest_pose,
+            mirror: a.mirror,
+            topology: a.topology,
+            seed: a.seed,
+        })
+    }
+}
+
+/// `uvu augment`.
+pub fn augment(a: &AugmentArgs) -> Result<()> {
+    let opts = AugmentOptions::try_from(a)?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(a.jobs.unwrap_or(0))
+        .build()?;
+    let bar = Bar::new(a.json, "clips");
+    let summary = pool.install(|| uvu::dataset::augment::augment(&a.data, &a.out, &opts, &bar))?;
+    bar.0.finish_and_clear();
+    print_summary(&summary, a.json)
+}
+
+#[derive(clap::Args)]
+pub struct PassesArgs {
+    /// The pass to explain.
+    #[arg(long, value_name = "NAME")]
+    pub explain: Option<String>,
+}
+
+/// `I/N` with I < N.
+fn parse_shard(text: &str) -> Result<(usize, usize)> {
+    let parsed = text
+        .split_once('/')
+        .and_then(|(i, n)| Some((i.parse().ok()?, n.parse().ok()?)));
+    match parsed {
+        Some((i, n)) if i < n => Ok((i, n)),
+        _ => bail!("--shard wants I/N with 0 <= I < N (e.g. 0/4), found {text:?}"),
+    }
+}
+
+fn print_summary(summary: &Summary, json: bool) -> Result<()> {
+    for w in &summary.warnings {
+        eprintln!("warning: {w}");
+    }
+    if json {
+        println!("{}", serde_json::to_string(summary)?);
+        return Ok(());
+    }
+    println!(
+        "{} inputs -> {} clips ({} frames, {:.2} hours), {} skeletons, {} rejects in {:.1} s",
+        summary.inputs,
+        summary.clips,
+        summary.frames,
+        summary.hours,
+        summary.skeletons,
+        summary.rejects,
+        summary.seconds
+    );
+    if summary.resumed_inputs > 0 {
+        println!(
+            "  {} inputs were already done and skipped",
+            summary.resumed_inputs
+        );
+    }
+    for (stage, reasons) in &summary.rejects_by_reason {
+        if stage == "dedupe" {
+            let n: usize = reasons.values().sum();
+            println!("  rejected at dedupe: {n} duplicates of earlier clips (see rejects.parquet)");
+            continue;
+        }
+        for (reason, n) in reasons {
+            println!("  rejected at {stage}: {n} x {reason}");
+        }
+    }
+    if !summary.unmapped_names.is_empty() {
+        let n: usize = summary.unmapped_names.values().sum();
+        println!(
+            "  {} distinct joint names unmapped ({n} occurrences); see manifest.json",
+            summary.unmapped_names.len()
+        );
+    }
+    if !summary.nearest_names.is_empty() {
+        println!(
+            "  {} distinct joint names mapped by their nearest vocabulary phrase; see manifest.json",
+            summary.nearest_names.len()
+        );
+    }
+    Ok(())
+}
+
+/// `uvu stats`.
+pub fn stats(a: &StatsArgs) -> Result<()> {
+    let (s, as_json) = (uvu::dataset::stats(&a.data)?, a.json);
+    let tables = [
+        ("per subset", &s.by_subset),
+        ("per source, subset and split", &s.by_source_subset_split),
+        ("rejects by stage and reason", &s.rejects),
+    ];
+    if as_json {
+        let mut out = serde_json::Map::new();
+        for (name, df) in tables {
+            out.insert(
+                name.replace([' ', ','], "_").replace("__", "_"),
+                table_json(df),
+            );
+        }
+        println!("{}", serde_json::Value::Object(out));
+        return Ok(());
+    }
+    // Plain tables that are easy to read and to diff.
+    for (name, df) in tables {
+        println!("{name}");
+        print!("{}", table_text(df));
+        println!();
+    }
+    Ok(())
+}
+
+/// A table as a list of JSON objects, one per row.
+fn table_json(t: &Table) -> serde_json::Value {
+    let rows: Vec<serde_json::Value> = t
+        .rows
+        .iter()
+        .map(|row| {
+            let mut out = serde_json::Map::new();
+            for (name, cell) in t.columns.iter().zip(row) {
+                let v = match cell {
+                    Cell::Text(s) => s.clone().into(),
+                    Cell::Int(x) => (*x).into(),
+                    Cell::Float(x) => (*x).into(),
+                };
+                out.insert((*name).to_string(), v);
+            }
+            serde_json::Value::Object(out)
+        })
+        .collect();
+    serde_json::Value::Array(rows)
+}
+
+/// A table as aligned text columns.
+fn table_text(t: &Table) -> String {
+    let cells: Vec<Vec<String>> = t
+        .rows
+        .iter()
+        .map(|row| {
+            row.iter()
+                .map(|cell| match cell {
+                    Cell::Text(s) => s.clone(),
+                    Cell::Int(x) => x.to_string(),
+                    Cell::Float(x) => format!("{x:.3}"),
+                })
+                .collect()
+        })
+        .collect();
+    let widths: Vec<usize> = (0..t.columns.len())
+        .map(|c| {
+            cells
+                .iter()
+                .map(|row| row[c].len())
+                .chain([t.columns[c].len()])
+                .max()
+                .unwrap_or(0)
+        })
+        .collect();
+    let mut out = String::new();
+    let mut line = |row: &[&str]| {
+        let parts: Vec<String> = row
+            .iter()
+            .zip(&widths)
+            .map(|(v, w)| format!("{v:>w$}"))
+            .collect();
+        out.push_str("  ");
+        out.push_str(&parts.join("  "));
+        out.push('\n');
+    };
+    line(&t.columns);
+    for row in &cells {
+        line(&row.iter().map(String::as_str).collect::<Vec<_>>());
+    }
+    out
+}
+
+/// `uvu passes`.
+pub fn passes(a: &PassesArgs) -> Result<()> {
+    match a.explain.as_deref() {
+        Some(name) => {
+            let Some(p) = uvu::clean::pass(name) else {
+                let names: Vec<&str> = uvu::clean::PASSES.iter().map(|p| p.name()).collect();
+                bail!("no pass {name:?}; the passes are {}", names.join(", "));
+            };
+            println!("{}\n\n{}", p.name(), p.doc());
+        }
+        None => {
+            println!("The cleaning passes, in their default order (`uvu passes --explain NAME`):");
+            for p in uvu::clean::PASSES.iter() {
+                let first = p.doc().lines().next().unwrap_or_default();
+                let first = first.split(": ").next().unwrap_or(first);
+                println!("  {:<12} {first}", p.name());
+            }
+            println!("Then: windows (`window`, `min_frames`), too-short clips rejected, dedupe.");
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,76 @@
+//! manifest.json (CONTRACTS.md "Shards"): one typed struct, written by `uvu build` / `uvu
+//! merge` and `uvu augment`, read back by `uvu augment`.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use crate::clean::names_pass::Nearest;
+
+/// manifest.json.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Manifest {
+    /// [`super::shards::SCHEMA_VERSION`] of the files beside it.
+    pub schema_version: u32,
+    pub uvu_version: String,
+    /// The `--source` of the build.
+    pub source: String,
+    pub pipeline: PipelineRef,
+    /// `uvu augment`: the dataset folder the clips were made from.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub augmented_from: Option<String>,
+    /// `uvu augment`: what was made of each clip.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub augment: Option<AugmentRecord>,
+    pub inputs: usize,
+    pub clips: usize,
+    pub rejects: usize,
+    pub skeletons: usize,
+    pub frames: u64,
+    pub hours: f64,
+    /// The motion shards, in order.
+    pub shards: Vec<String>,
+    pub counts: Counts,
+    /// A build: frames dropped after the last window (fewer than the shortest clip).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tail_frames_dropped: Option<u64>,
+    /// A build: raw names neither the rules nor the nearest phrase could map, and in how
+    /// many files.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub unmapped_names: Option<BTreeMap<String, usize>>,
+    /// A build: raw names mapped by their nearest vocabulary phrase.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub nearest_names: Option<BTreeMap<String, Nearest>>,
+}
+
+/// The pipeline file of a build and the sha256 of its text.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PipelineRef {
+    pub file: String,
+    pub sha256: String,
+}
+
+/// The options of `uvu augment`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AugmentRecord {
+    pub rest_pose: usize,
+    pub mirror: bool,
+    pub topology: usize,
+    pub seed: u64,
+}
+
+/// Clip counts per source, subset and split.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Counts {
+    pub source: BTreeMap<String, usize>,
+    pub subset: BTreeMap<String, usize>,
+    pub split: BTreeMap<String, usize>,
+}
+
+impl Counts {
+    pub fn add(&mut self, row: &super::shards::MotionRow) {
+        *self.source.entry(row.source.clone()).or_default() += 1;
+        *self.subset.entry(row.subset.clone()).or_default() += 1;
+        *self.split.entry(row.split.clone()).or_default() += 1;
+    }
+}

@@ -144,8 +144,6 @@ pub fn augment(
     shards::write_skeletons(&out.join("skeletons.parquet"), &new_skeletons)?;
     shards::write_rejects(&out.join("rejects.parquet"), &rejects)?;
     let manifest = Manifest {
-        schema_version: shards::SCHEMA_VERSION,
-        uvu_version: env!("CARGO_PKG_VERSION").to_string(),
         augmented_from: Some(data.display().to_string()),
         augment: Some(AugmentRecord {
             rest_pose: opts.rest_pose,
@@ -153,18 +151,7 @@ pub fn augment(
             topology: opts.topology,
             seed: opts.seed,
         }),
-        inputs: summary.inputs,
-        clips: summary.clips,
-        rejects: summary.rejects,
-        skeletons: summary.skeletons,
-        frames: summary.frames,
-        hours: summary.hours,
-        shards: written,
-        counts,
-        tail_frames_dropped: None,
-        unmapped_names: None,
-        nearest_names: None,
-        ..source
+        ..Manifest::of(&summary, source.source, source.pipeline, written, counts)
     };
     write_json(&out.join("manifest.json"), &manifest)?;
     summary.seconds = started.elapsed().as_secs_f64();

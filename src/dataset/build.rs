@@ -523,27 +523,15 @@ fn merge_with(data: &[PathBuf], out: &Path, nearest: &NearestNames) -> Result<Su
     }
     shards::write_skeletons(&out.join("skeletons.parquet"), &skeletons)?;
     shards::write_rejects(&out.join("rejects.parquet"), &rejects)?;
+    let pipeline = PipelineRef {
+        file: first.pipeline_file.clone(),
+        sha256: first.pipeline_sha256.clone(),
+    };
     let manifest = Manifest {
-        schema_version: shards::SCHEMA_VERSION,
-        uvu_version: env!("CARGO_PKG_VERSION").to_string(),
-        source: first.source.clone(),
-        pipeline: PipelineRef {
-            file: first.pipeline_file.clone(),
-            sha256: first.pipeline_sha256.clone(),
-        },
-        augmented_from: None,
-        augment: None,
-        inputs: summary.inputs,
-        clips: summary.clips,
-        rejects: summary.rejects,
-        skeletons: summary.skeletons,
-        frames: summary.frames,
-        hours: summary.hours,
-        shards: written,
-        counts,
         tail_frames_dropped: Some(summary.tail_frames_dropped),
         unmapped_names: Some(summary.unmapped_names.clone()),
         nearest_names: Some(summary.nearest_names.clone()),
+        ..Manifest::of(&summary, first.source.clone(), pipeline, written, counts)
     };
     write_json(&out.join("manifest.json"), &manifest)?;
     summary.seconds = started.elapsed().as_secs_f64();

@@ -5,6 +5,8 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
+use super::build::Summary;
+use super::shards::SCHEMA_VERSION;
 use crate::clean::names_pass::Nearest;
 
 /// manifest.json.
@@ -41,6 +43,39 @@ pub struct Manifest {
     /// A build: raw names mapped by their nearest vocabulary phrase.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub nearest_names: Option<BTreeMap<String, Nearest>>,
+}
+
+impl Manifest {
+    /// The manifest of a dataset folder whose files `summary` counts (nothing of a build's
+    /// names or of `uvu augment` yet).
+    #[must_use]
+    pub fn of(
+        summary: &Summary,
+        source: String,
+        pipeline: PipelineRef,
+        shards: Vec<String>,
+        counts: Counts,
+    ) -> Manifest {
+        Manifest {
+            schema_version: SCHEMA_VERSION,
+            uvu_version: env!("CARGO_PKG_VERSION").to_string(),
+            source,
+            pipeline,
+            augmented_from: None,
+            augment: None,
+            inputs: summary.inputs,
+            clips: summary.clips,
+            rejects: summary.rejects,
+            skeletons: summary.skeletons,
+            frames: summary.frames,
+            hours: summary.hours,
+            shards,
+            counts,
+            tail_frames_dropped: None,
+            unmapped_names: None,
+            nearest_names: None,
+        }
+    }
 }
 
 /// The pipeline file of a build and the sha256 of its text.

@@ -20,6 +20,7 @@ from pathlib import Path
 # Lowest first. A module not listed here is an error: a new module needs a layer.
 LAYERS: list[tuple[str, list[str]]] = [
     # The core types, in their own order.
+    ("core: fsio", ["fsio"]),
     ("core: progress", ["progress"]),
     ("core: rotation", ["rotation"]),
     ("core: skeleton", ["skeleton"]),

@@ -4,7 +4,7 @@
 //! The modules are layers (ARCHITECTURE.md); each imports only from those above it in
 //! this list, and `scripts/check_layers.py` fails on an import that goes up:
 //! 1. core types: [`skeleton`], [`motion`], [`rotation`], [`kinematics`], [`features`],
-//!    [`progress`];
+//!    [`progress`], [`fsio`] (reading inputs and writing outputs safely);
 //! 2. [`ingest`]: BVH, FBX, glTF/GLB and AMASS files to a [`Motion`];
 //! 3. [`clean`]: the pipeline file and the staged passes;
 //! 4. [`augment`]: rest-pose randomization, mirroring, topology variants of one clip;
@@ -23,6 +23,7 @@ pub mod clean;
 #[cfg(feature = "dataset")]
 pub mod dataset;
 pub mod features;
+pub mod fsio;
 pub mod ingest;
 pub mod kinematics;
 pub mod metrics;

@@ -5,6 +5,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+#[macro_use]
 mod cli;
 
 use cli::{dataset, file, model};
@@ -38,7 +39,10 @@ enum Command {
     /// sha256). Exits 0 when the build ran, even if inputs were rejected.
     Build(dataset::BuildArgs),
     /// Join the folders of `uvu build --shard I/N` workers into one dataset, deduping
-    /// clips across them.
+    /// clips across them. Complete datasets (builds of any source or input, outputs of
+    /// `uvu augment`) are joined the same way: their clips in order, a clip whose motion
+    /// an earlier one has becomes a reject "duplicate of ID", manifest.json lists the
+    /// folders joined.
     Merge(dataset::MergeArgs),
     /// Tables of a dataset: clips, frames, hours, skeletons and joints per subset; per
     /// source, subset and split; rejects by stage and reason.
@@ -83,6 +87,8 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
+        // A reader that closed early (`uvu stats | head`) is not an error (as ripgrep).
+        Err(err) if cli::is_broken_pipe(&err) => ExitCode::SUCCESS,
         Err(err) => {
             eprintln!("error: {err:#}");
             ExitCode::FAILURE

@@ -45,7 +45,17 @@ pub fn prepare(
     take: Option<&str>,
     text: &mut TextEncoder,
 ) -> Result<Prepared, TokenizeError> {
-    let mut takes = ingest::read_path(path, None)?;
+    prepare_takes(path, ingest::read_path(path, None)?, take, text)
+}
+
+/// [`prepare`] of the takes already read from `path` (for a decode or transfer target:
+/// [`ingest::read_skeleton_path`]'s, at rest when the file has no animation).
+pub fn prepare_takes(
+    path: &Path,
+    mut takes: Vec<ingest::Take>,
+    take: Option<&str>,
+    text: &mut TextEncoder,
+) -> Result<Prepared, TokenizeError> {
     let chosen =
         takes.swap_remove(ingest::choose_take(path, &takes, take).map_err(TokenizeError::Invalid)?);
     let pipeline = LoadedPipeline::builtin().pipeline;
@@ -94,7 +104,7 @@ impl CodesFile {
     /// Reads and checks a CODES.json.
     pub fn load(path: &Path) -> Result<CodesFile, TokenizeError> {
         let bad = |m: String| TokenizeError::Invalid(format!("{}: {m}", path.display()));
-        let text = std::fs::read_to_string(path).map_err(|e| bad(e.to_string()))?;
+        let text = crate::fsio::read_text(path).map_err(|e| bad(e.reason()))?;
         let file: CodesFile = serde_json::from_str(&text).map_err(|e| {
             bad(format!(
                 "line {}: {e} (not a CODES.json of `uvu tokenize`)",
@@ -144,12 +154,55 @@ pub fn tokenize(model: &mut Tokenizer, p: &Prepared) -> Result<CodesFile, Tokeni
     })
 }
 
-/// Theta of codes decoded onto `target`'s skeleton, cropped to the file's frames.
+/// Whether `model` can decode `codes`: they were made by it (CODES.json `model`), with
+/// its downsampling, its number of quantizer layers and codes inside its codebook.
+pub fn check_codes(model: &Tokenizer, codes: &CodesFile) -> Result<(), TokenizeError> {
+    let name = &model.info.name;
+    let refuse = |why: String| Err(TokenizeError::Invalid(format!("{why}: not decoded")));
+    if codes.model != *name {
+        return refuse(format!(
+            "the codes were made by model {:?}, not by {name:?} (give --model of that one)",
+            codes.model
+        ));
+    }
+    if codes.downsample != model.downsample() {
+        return refuse(format!(
+            "the codes have downsample {}, model {name} has {}",
+            codes.downsample,
+            model.downsample()
+        ));
+    }
+    if let Some(q) = &model.info.quantizer {
+        let depth = codes.codes.first().map_or(0, Vec::len);
+        if depth != q.depth {
+            return refuse(format!(
+                "the codes have {depth} layers per step, model {name} has {}",
+                q.depth
+            ));
+        }
+        if let Some(c) = codes
+            .codes
+            .iter()
+            .flatten()
+            .find(|&&c| c < 0 || c as usize >= q.codebook_size)
+        {
+            return refuse(format!(
+                "code {c} is outside model {name}'s codebook of {}",
+                q.codebook_size
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Theta of codes decoded onto `target`'s skeleton, cropped to the file's frames; codes
+/// `model` cannot decode are refused ([`check_codes`]).
 pub fn decode(
     model: &mut Tokenizer,
     codes: &CodesFile,
     target: &Prepared,
 ) -> Result<Theta, TokenizeError> {
+    check_codes(model, codes)?;
     let mut values = model.decode(&[&codes.codes()], &target.input)?.remove(0);
     let joints = target.input.joints();
     values.truncate(codes.frames * joints * 9);

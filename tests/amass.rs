@@ -153,7 +153,7 @@ fn info_and_convert_read_npz() {
             .arg(&npz)
             .arg("-o")
             .arg(&bvh)
-            .args(["--fps", "20"]),
+            .args(["--fps", "20", "--force"]),
     );
     let back = uvu::ingest::bvh::read_file(&bvh).unwrap().motion;
     assert_eq!((back.frames, back.fps_nominal()), (100, 20.0));

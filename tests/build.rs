@@ -37,6 +37,7 @@ fn dev_build() -> Option<&'static (tempfile::TempDir, build::Summary)> {
                 pipeline: pipeline(),
                 shard: None,
                 chunk_files: 256,
+                force: false,
             };
             let summary = build::build(&opts, &NoProgress).unwrap();
             Some((out, summary))
@@ -225,6 +226,7 @@ fn build_into(out: &Path, shard: Option<(usize, usize)>, chunk_files: usize) -> 
         pipeline: pipeline(),
         shard,
         chunk_files,
+        force: false,
     };
     build::build(&opts, &NoProgress).unwrap()
 }
@@ -264,10 +266,10 @@ fn builds_are_deterministic_and_shards_merge_to_the_same_dataset() {
     }
     let merged = tempfile::tempdir().unwrap();
     let data: Vec<PathBuf> = workers.iter().map(|w| w.path().to_path_buf()).collect();
-    build::merge(&data, merged.path()).unwrap();
+    build::merge(&data, merged.path(), false).unwrap();
     assert_eq!(dataset_bytes(a.path()), dataset_bytes(merged.path()));
     // A merge with a worker missing names the missing chunks.
-    let err = build::merge(&data[..3], merged.path()).unwrap_err();
+    let err = build::merge(&data[..3], merged.path(), true).unwrap_err();
     assert!(err.to_string().contains("missing"), "{err}");
 }
 

@@ -91,6 +91,105 @@ fn tokenize_writes_codes_and_decode_puts_them_on_a_skeleton() {
     assert!((0.5..=1.0 + 1e-9).contains(&ratio), "{ratio}");
 }
 
+/// `samples/blender_cmu_02_01.glb` without its animations: a rigged character at rest.
+fn still_glb(path: &Path) {
+    let glb = std::fs::read(root().join("samples/blender_cmu_02_01.glb")).unwrap();
+    let json_len = u32::from_le_bytes(glb[12..16].try_into().unwrap()) as usize;
+    let mut json: Value = serde_json::from_slice(&glb[20..20 + json_len]).unwrap();
+    json.as_object_mut().unwrap().remove("animations");
+    let mut text = json.to_string().into_bytes();
+    while !text.len().is_multiple_of(4) {
+        text.push(b' ');
+    }
+    let bin = &glb[20 + json_len..];
+    let mut out = Vec::new();
+    out.extend_from_slice(&glb[..8]);
+    out.extend_from_slice(&((12 + 8 + text.len() + bin.len()) as u32).to_le_bytes());
+    out.extend_from_slice(&(text.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"JSON");
+    out.extend_from_slice(&text);
+    out.extend_from_slice(bin);
+    std::fs::write(path, out).unwrap();
+}
+
+/// Issue 16: a target without animation (a glTF skin at rest, a BVH of 0 or 1 frames) is
+/// a target of transfer and decode: its rest pose is used.
+#[test]
+fn targets_without_animation_take_their_rest_pose() {
+    let dir = tempfile::tempdir().unwrap();
+    let glb = dir.path().join("still.glb");
+    still_glb(&glb);
+    let err = Command::new(env!("CARGO_BIN_EXE_uvu"))
+        .args(["info", s(&glb)])
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&err.stderr).contains("no animation"));
+    let walk = std::fs::read_to_string(sample(WALK)).unwrap();
+    let head = walk.split("MOTION").next().unwrap();
+    let zero = dir.path().join("zero.bvh");
+    std::fs::write(
+        &zero,
+        format!("{head}MOTION\nFrames: 0\nFrame Time: 0.0333333\n"),
+    )
+    .unwrap();
+    let frames = info(Path::new(&sample(DOG)))["frames"].as_u64().unwrap();
+    for (i, target) in [&glb, &zero].into_iter().enumerate() {
+        let out = dir.path().join(format!("t{i}.bvh"));
+        uvu(&["transfer", &sample(DOG), "--to", s(target), "-o", s(&out)]);
+        let got = info(&out);
+        assert_eq!(got["names"][0], info(Path::new(&sample(WALK)))["names"][0]);
+        // The dog's frames, resampled to the tokenizer's 30 fps.
+        let want =
+            (frames as f64 * 30.0 / info(Path::new(&sample(DOG)))["fps"].as_f64().unwrap()).round();
+        assert!(
+            (got["frames"].as_f64().unwrap() - want).abs() <= 4.0,
+            "{got}"
+        );
+    }
+}
+
+/// Issue 16: decode refuses codes another model made, or of another depth or codebook.
+#[test]
+fn decode_refuses_codes_the_model_did_not_make() {
+    let dir = tempfile::tempdir().unwrap();
+    let codes = dir.path().join("codes.json");
+    uvu(&["tokenize", &sample(WALK), "-o", s(&codes)]);
+    let decode = |codes: &Path, model_dir: &str| {
+        let out = Command::new(env!("CARGO_BIN_EXE_uvu"))
+            .args([
+                "decode",
+                s(codes),
+                "--skeleton",
+                &sample(DOG),
+                "--model",
+                model_dir,
+            ])
+            .args(["-o", s(&dir.path().join("x.bvh"))])
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(1));
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    };
+    let err = decode(&codes, s(&model("zeropad-rvq6")));
+    assert!(err.contains("made by model \"nec-rvq6\""), "{err}");
+    let mut c = json_of(&codes);
+    let nec = s(&model("nec-rvq6")).to_string();
+    for (edit, says) in [
+        (serde_json::json!([[1, 2]]), "layers per step"),
+        (
+            serde_json::json!([[1_000_000, 0, 0, 0, 0, 0]]),
+            "outside model nec-rvq6's codebook",
+        ),
+    ] {
+        c["codes"] = edit;
+        c["frames"] = 1.into();
+        let bad = dir.path().join("bad.json");
+        std::fs::write(&bad, c.to_string()).unwrap();
+        let err = decode(&bad, &nec);
+        assert!(err.contains(says) && err.contains("bad.json"), "{err}");
+    }
+}
+
 #[test]
 fn reconstruct_prints_what_the_library_computes() {
     let dir = tempfile::tempdir().unwrap();
@@ -330,7 +429,7 @@ fn bad_models_and_codes_are_clear_errors() {
         "--skeleton",
         &sample(DOG),
         "-o",
-        s(&out),
+        s(&dir.path().join("x.bvh")),
     ]);
     assert!(
         err.contains("codes.json") && err.contains("line 4"),

@@ -84,6 +84,7 @@ fn build_stats_and_export_on_the_samples() {
             "nope",
             "-o",
             out.to_str().unwrap(),
+            "--force",
         ])
         .output()
         .unwrap();

@@ -62,6 +62,9 @@ pub struct Pipeline {
     /// The `names` pass's nearest-neighbour fallback.
     #[serde(default)]
     pub names: NameOptions,
+    /// Input files larger than this many bytes are rejected unread (default 2 GiB).
+    #[serde(default = "default_max_file_bytes")]
+    pub max_file_bytes: u64,
 }
 
 /// A pipeline's `[names]` table.
@@ -158,6 +161,9 @@ fn default_min_frames() -> usize {
 fn default_translation_tolerance() -> f64 {
     1e-3
 }
+fn default_max_file_bytes() -> u64 {
+    crate::fsio::MAX_FILE_BYTES
+}
 fn default_max_bone() -> f64 {
     0.6
 }
@@ -183,8 +189,8 @@ fn default_test() -> f64 {
 /// Why a pipeline file cannot be used.
 #[derive(Debug, Error)]
 pub enum PipelineError {
-    #[error("{path}: {err}")]
-    Io { path: String, err: std::io::Error },
+    #[error(transparent)]
+    File(#[from] crate::fsio::FileError),
     #[error("{path}: {err}")]
     Toml { path: String, err: toml::de::Error },
     #[error("{path}: {message}")]
@@ -211,11 +217,7 @@ impl LoadedPipeline {
     /// Reads and checks a pipeline file.
     pub fn load(path: &Path) -> Result<LoadedPipeline, PipelineError> {
         let shown = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|err| PipelineError::Io {
-            path: shown.clone(),
-            err,
-        })?;
-        Self::parse(&text, shown)
+        Self::parse(&crate::fsio::read_text(path)?, shown)
     }
 
     /// The built-in pipeline for a source kind.
@@ -224,15 +226,17 @@ impl LoadedPipeline {
             .expect("the built-in pipeline is valid")
     }
 
-    /// The built-in pipeline of a source kind (`humanml3d`; the BVH one otherwise).
+    /// The built-in pipeline of a source kind: `pipelines/SOURCE.toml` for humanml3d,
+    /// objaverse and truebones, the BVH one otherwise.
     pub fn builtin_for(source: &str) -> LoadedPipeline {
-        match source {
-            "humanml3d" => {
-                Self::parse(BUILTIN_HUMANML3D, "builtin:pipelines/humanml3d.toml".into())
-                    .expect("the built-in pipeline is valid")
-            }
-            _ => Self::builtin(),
-        }
+        let text = match source {
+            "humanml3d" => BUILTIN_HUMANML3D,
+            "objaverse" => include_str!("../../pipelines/objaverse.toml"),
+            "truebones" => include_str!("../../pipelines/truebones.toml"),
+            _ => return Self::builtin(),
+        };
+        Self::parse(text, format!("builtin:pipelines/{source}.toml"))
+            .expect("the built-in pipeline is valid")
     }
 
     fn parse(text: &str, file: String) -> Result<LoadedPipeline, PipelineError> {

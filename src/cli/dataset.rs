@@ -8,7 +8,7 @@ use uvu::clean::config::LoadedPipeline;
 use uvu::dataset::build::{self, BuildOptions, Summary};
 use uvu::dataset::{Cell, Table};
 
-use super::{Bar, write_bvh};
+use super::{Bar, bvh_output, write_bvh};
 
 /// The raw sources `uvu build` reads (the first part of every clip id).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -49,19 +49,24 @@ pub struct BuildArgs {
     /// The dataset folder to write.
     #[arg(long)]
     pub out: PathBuf,
-    /// The pipeline file (pipelines/*.toml); default: the source's built-in one
-    /// (pipelines/bvh.toml or pipelines/humanml3d.toml).
+    /// The pipeline file (pipelines/*.toml); default: the source's own, built in
+    /// (pipelines/SOURCE.toml; pipelines/bvh.toml for bvh).
     #[arg(long)]
     pub pipeline: Option<PathBuf>,
-    /// Worker threads (default: all cores).
-    #[arg(long)]
+    /// Worker threads, 1 to 1024 (default: all cores).
+    #[arg(long, value_parser = super::jobs, allow_hyphen_values = true)]
     pub jobs: Option<usize>,
-    /// Build only part I of N (0-based), for N machines; join them with `uvu merge`.
-    #[arg(long, value_name = "I/N")]
-    pub shard: Option<String>,
+    /// Build only part I of N (0-based, N up to 100000), for N machines; join them with
+    /// `uvu merge`.
+    #[arg(long, value_name = "I/N", value_parser = parse_shard, allow_hyphen_values = true)]
+    pub shard: Option<(usize, usize)>,
     /// Files per chunk (the unit of resuming and of --shard).
-    #[arg(long, default_value_t = 256, hide = true)]
+    #[arg(long, default_value_t = 256, hide = true, value_parser = super::chunk_files, allow_hyphen_values = true)]
     pub chunk_files: usize,
+    /// Replace what --out holds. Without it a rerun of the same build (same --source,
+    /// --input, pipeline) resumes, and any other content of --out is refused.
+    #[arg(long)]
+    pub force: bool,
     /// Print the summary as JSON on stdout.
     #[arg(long)]
     pub json: bool,
@@ -81,8 +86,9 @@ impl TryFrom<&BuildArgs> for BuildOptions {
             input: a.input.clone(),
             out: a.out.clone(),
             pipeline,
-            shard: a.shard.as_deref().map(parse_shard).transpose()?,
+            shard: a.shard,
             chunk_files: a.chunk_files,
+            force: a.force,
         })
     }
 }
@@ -96,17 +102,29 @@ pub fn build(a: &BuildArgs) -> Result<()> {
     let bar = Bar::new(a.json, "files");
     let summary = pool.install(|| build::build(&opts, &bar))?;
     bar.0.finish_and_clear();
+    if let (Some((i, n)), false) = (a.shard, a.json) {
+        outln!(
+            "shard {i}/{n}: {} inputs built into {} (not a dataset yet: when every worker is \
+             done, `uvu merge --data DIR ...` over all {n} folders makes the dataset)",
+            summary.inputs,
+            a.out.display()
+        );
+        return Ok(());
+    }
     print_summary(&summary, a.json)
 }
 
 #[derive(clap::Args)]
 pub struct MergeArgs {
-    /// A worker's output folder (repeat for each).
+    /// A worker's output folder, or a dataset folder (repeat for each).
     #[arg(long = "data", required = true)]
     pub data: Vec<PathBuf>,
-    /// The dataset folder to write.
+    /// The dataset folder to write (none of the --data folders).
     #[arg(long)]
     pub out: PathBuf,
+    /// Replace what --out holds.
+    #[arg(long)]
+    pub force: bool,
     /// Print the summary as JSON on stdout.
     #[arg(long)]
     pub json: bool,
@@ -114,7 +132,7 @@ pub struct MergeArgs {
 
 /// `uvu merge`.
 pub fn merge(a: &MergeArgs) -> Result<()> {
-    let summary = build::merge(&a.data, &a.out)?;
+    let summary = build::merge(&a.data, &a.out, a.force)?;
     print_summary(&summary, a.json)
 }
 
@@ -136,9 +154,12 @@ pub struct ExportArgs {
     /// The clip id, e.g. `bvh/cmu/02_01#0`.
     #[arg(long)]
     pub clip: String,
-    /// The BVH file to write.
+    /// The BVH file to write (- for stdout).
     #[arg(short = 'o', long = "output")]
     pub output: PathBuf,
+    /// Replace the output file if it exists.
+    #[arg(long)]
+    pub force: bool,
     /// Use the canonical joint names instead of the raw ones.
     #[arg(long)]
     pub canonical_names: bool,
@@ -146,8 +167,9 @@ pub struct ExportArgs {
 
 /// `uvu export`.
 pub fn export(a: &ExportArgs) -> Result<()> {
+    let output = bvh_output(&a.output, a.force)?;
     let motion = uvu::dataset::export_clip(&a.data, &a.clip, a.canonical_names)?;
-    write_bvh(&motion, &a.output)
+    write_bvh(&motion, &output)
 }
 
 #[derive(clap::Args)]
@@ -155,23 +177,26 @@ pub struct AugmentArgs {
     /// The dataset folder to read (from `uvu build` or `uvu merge`).
     #[arg(long)]
     pub data: PathBuf,
-    /// The dataset folder to write.
+    /// The dataset folder to write (not --data, not inside it).
     #[arg(long)]
     pub out: PathBuf,
-    /// Rest-pose variants per clip (frames drawn from the seed).
-    #[arg(long, value_name = "K", default_value_t = 0)]
+    /// Replace what --out holds.
+    #[arg(long)]
+    pub force: bool,
+    /// Rest-pose variants per clip, 0 to 1000 (frames drawn from the seed).
+    #[arg(long, value_name = "K", default_value_t = 0, value_parser = super::count, allow_hyphen_values = true)]
     pub rest_pose: usize,
     /// A mirrored copy of every clip.
     #[arg(long)]
     pub mirror: bool,
-    /// Topology variants per clip.
-    #[arg(long, value_name = "K", default_value_t = 0)]
+    /// Topology variants per clip, 0 to 1000.
+    #[arg(long, value_name = "K", default_value_t = 0, value_parser = super::count, allow_hyphen_values = true)]
     pub topology: usize,
     /// The seed of every random choice.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, allow_hyphen_values = true)]
     pub seed: u64,
-    /// Worker threads (default: all cores).
-    #[arg(long)]
+    /// Worker threads, 1 to 1024 (default: all cores).
+    #[arg(long, value_parser = super::jobs, allow_hyphen_values = true)]
     pub jobs: Option<usize>,
     /// Print the summary as JSON on stdout.
     #[arg(long)]
@@ -201,7 +226,8 @@ pub fn augment(a: &AugmentArgs) -> Result<()> {
         .num_threads(a.jobs.unwrap_or(0))
         .build()?;
     let bar = Bar::new(a.json, "clips");
-    let summary = pool.install(|| uvu::dataset::augment::augment(&a.data, &a.out, &opts, &bar))?;
+    let summary =
+        pool.install(|| uvu::dataset::augment::augment(&a.data, &a.out, &opts, a.force, &bar))?;
     bar.0.finish_and_clear();
     print_summary(&summary, a.json)
 }
@@ -213,14 +239,16 @@ pub struct PassesArgs {
     pub explain: Option<String>,
 }
 
-/// `I/N` with I < N.
-fn parse_shard(text: &str) -> Result<(usize, usize)> {
+/// `I/N` with I < N <= 100000.
+fn parse_shard(text: &str) -> Result<(usize, usize), String> {
     let parsed = text
         .split_once('/')
         .and_then(|(i, n)| Some((i.parse().ok()?, n.parse().ok()?)));
     match parsed {
-        Some((i, n)) if i < n => Ok((i, n)),
-        _ => bail!("--shard wants I/N with 0 <= I < N (e.g. 0/4), found {text:?}"),
+        Some((i, n)) if i < n && n <= 100_000 => Ok((i, n)),
+        _ => Err(format!(
+            "{text:?}: want I/N with 0 <= I < N <= 100000 (e.g. 0/4)"
+        )),
     }
 }
 
@@ -229,10 +257,10 @@ fn print_summary(summary: &Summary, json: bool) -> Result<()> {
         eprintln!("warning: {w}");
     }
     if json {
-        println!("{}", serde_json::to_string(summary)?);
+        outln!("{}", serde_json::to_string(summary)?);
         return Ok(());
     }
-    println!(
+    outln!(
         "{} inputs -> {} clips ({} frames, {:.2} hours), {} skeletons, {} rejects in {:.1} s",
         summary.inputs,
         summary.clips,
@@ -243,7 +271,7 @@ fn print_summary(summary: &Summary, json: bool) -> Result<()> {
         summary.seconds
     );
     if summary.resumed_inputs > 0 {
-        println!(
+        outln!(
             "  {} inputs were already done and skipped",
             summary.resumed_inputs
         );
@@ -251,22 +279,22 @@ fn print_summary(summary: &Summary, json: bool) -> Result<()> {
     for (stage, reasons) in &summary.rejects_by_reason {
         if stage == "dedupe" {
             let n: usize = reasons.values().sum();
-            println!("  rejected at dedupe: {n} duplicates of earlier clips (see rejects.parquet)");
+            outln!("  rejected at dedupe: {n} duplicates of earlier clips (see rejects.parquet)");
             continue;
         }
         for (reason, n) in reasons {
-            println!("  rejected at {stage}: {n} x {reason}");
+            outln!("  rejected at {stage}: {n} x {reason}");
         }
     }
     if !summary.unmapped_names.is_empty() {
         let n: usize = summary.unmapped_names.values().sum();
-        println!(
+        outln!(
             "  {} distinct joint names unmapped ({n} occurrences); see manifest.json",
             summary.unmapped_names.len()
         );
     }
     if !summary.nearest_names.is_empty() {
-        println!(
+        outln!(
             "  {} distinct joint names mapped by their nearest vocabulary phrase; see manifest.json",
             summary.nearest_names.len()
         );
@@ -290,14 +318,13 @@ pub fn stats(a: &StatsArgs) -> Result<()> {
                 table_json(df),
             );
         }
-        println!("{}", serde_json::Value::Object(out));
+        outln!("{}", serde_json::Value::Object(out));
         return Ok(());
     }
     // Plain tables that are easy to read and to diff.
     for (name, df) in tables {
-        println!("{name}");
-        print!("{}", table_text(df));
-        println!();
+        outln!("{name}");
+        outln!("{}", table_text(df));
     }
     Ok(())
 }
@@ -374,16 +401,16 @@ pub fn passes(a: &PassesArgs) -> Result<()> {
                 let names: Vec<&str> = uvu::clean::PASSES.iter().map(|p| p.name()).collect();
                 bail!("no pass {name:?}; the passes are {}", names.join(", "));
             };
-            println!("{}\n\n{}", p.name(), p.doc());
+            outln!("{}\n\n{}", p.name(), p.doc());
         }
         None => {
-            println!("The cleaning passes, in their default order (`uvu passes --explain NAME`):");
+            outln!("The cleaning passes, in their default order (`uvu passes --explain NAME`):");
             for p in uvu::clean::PASSES.iter() {
                 let first = p.doc().lines().next().unwrap_or_default();
                 let first = first.split(": ").next().unwrap_or(first);
-                println!("  {:<12} {first}", p.name());
+                outln!("  {:<12} {first}", p.name());
             }
-            println!("Then: windows (`window`, `min_frames`), too-short clips rejected, dedupe.");
+            outln!("Then: windows (`window`, `min_frames`), too-short clips rejected, dedupe.");
         }
     }
     Ok(())

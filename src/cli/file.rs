@@ -7,7 +7,7 @@ use anyhow::{Result, bail};
 use serde_json::json;
 use uvu::ingest::{self, Format, Take};
 
-use super::write_bvh;
+use super::{bvh_output, write_bvh};
 
 #[derive(clap::Args)]
 pub struct InfoArgs {
@@ -25,12 +25,16 @@ pub struct InfoArgs {
 pub struct ConvertArgs {
     /// The file to read (.bvh, .fbx, .gltf, .glb, or an AMASS .npz).
     pub input: PathBuf,
-    /// The BVH file to write.
+    /// The BVH file to write (- for stdout).
     #[arg(short = 'o', long = "output")]
     pub output: PathBuf,
+    /// Replace the output file if it exists.
+    #[arg(long)]
+    pub force: bool,
     /// Frame rate to sample FBX and glTF at, or an npz at (every int(rate / F)-th
-    /// frame, as HumanML3D does); default: the file's own rate. A BVH keeps its frames.
-    #[arg(long, value_name = "F")]
+    /// frame, as HumanML3D does), in (0, 1000]; default: the file's own rate. A BVH
+    /// keeps its frames.
+    #[arg(long, value_name = "F", value_parser = super::fps, allow_hyphen_values = true)]
     pub fps: Option<f64>,
     /// The take to convert (an FBX stack or glTF animation name); default: the first.
     #[arg(long, value_name = "NAME")]
@@ -40,16 +44,11 @@ pub struct ConvertArgs {
 /// Reads any supported motion file: every take, and the index of the one `take` names
 /// (default the first).
 fn read(path: &Path, fps: Option<f64>, take: Option<&str>) -> Result<(Vec<Take>, usize)> {
-    if let Some(f) = fps {
-        if !(f.is_finite() && f > 0.0) {
-            bail!("--fps wants a frame rate > 0, found {f}");
-        }
-        if Format::of(path) == Some(Format::Bvh) {
-            bail!(
-                "{}: --fps samples FBX, glTF and npz files; a BVH keeps its frames",
-                path.display()
-            );
-        }
+    if fps.is_some() && Format::of(path) == Some(Format::Bvh) {
+        bail!(
+            "{}: --fps samples FBX, glTF and npz files; a BVH keeps its frames",
+            path.display()
+        );
     }
     let takes = ingest::read_path(path, fps)?;
     let chosen = ingest::choose_take(path, &takes, take).map_err(anyhow::Error::msg)?;
@@ -151,9 +150,10 @@ pub fn info(a: &InfoArgs) -> Result<()> {
 /// `uvu convert`.
 pub fn convert(a: &ConvertArgs) -> Result<()> {
     let input = a.input.as_path();
+    let output = bvh_output(&a.output, a.force)?;
     let (takes, chosen) = read(input, a.fps, a.take.as_deref())?;
     let file = &takes[chosen];
-    write_bvh(&file.motion, &a.output)?;
+    write_bvh(&file.motion, &output)?;
     for w in &file.warnings {
         eprintln!("warning: {}: {w}", input.display());
     }

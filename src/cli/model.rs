@@ -11,7 +11,7 @@ use uvu::model::{Evaluator, TextEncoder, Tokenizer, text};
 use uvu::progress::Progress;
 use uvu::tokenize::{self, CodesFile, Prepared};
 
-use super::{Bar, write_bvh};
+use super::{Bar, bvh_output, json_output, write_bvh, write_json};
 
 /// The clips `uvu eval` takes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -58,18 +58,32 @@ pub struct ModelArgs {
     /// with "default": true).
     #[arg(long, value_name = "DIR")]
     model: Option<PathBuf>,
-    /// ONNX Runtime intra-op threads (0: one per core).
-    #[arg(long, default_value_t = 0)]
+    /// ONNX Runtime intra-op threads, 0 to 1024 (0: one per core).
+    #[arg(long, default_value_t = 0, value_parser = super::threads, allow_hyphen_values = true)]
     threads: usize,
+}
+
+/// The output file of a model command.
+#[derive(clap::Args)]
+pub struct OutputArgs {
+    /// The file to write (- for stdout).
+    #[arg(short = 'o', long = "output")]
+    output: PathBuf,
+    /// Replace the output file if it exists.
+    #[arg(long)]
+    force: bool,
 }
 
 #[derive(clap::Args)]
 pub struct TokenizeArgs {
     /// The motion file (any format `uvu info` reads).
     pub input: PathBuf,
+    /// The take to read (an FBX stack or glTF animation name); default: the first.
+    #[arg(long, value_name = "NAME")]
+    pub take: Option<String>,
     /// The CODES.json to write.
-    #[arg(short = 'o', long = "output")]
-    pub output: PathBuf,
+    #[command(flatten)]
+    pub output: OutputArgs,
     #[command(flatten)]
     pub model: ModelArgs,
 }
@@ -81,9 +95,12 @@ pub struct DecodeArgs {
     /// The file whose skeleton the motion is decoded onto (any readable format).
     #[arg(long, value_name = "FILE")]
     pub skeleton: PathBuf,
+    /// The take of --skeleton to read; default: the first.
+    #[arg(long, value_name = "NAME")]
+    pub take: Option<String>,
     /// The BVH file to write.
-    #[arg(short = 'o', long = "output")]
-    pub output: PathBuf,
+    #[command(flatten)]
+    pub output: OutputArgs,
     #[command(flatten)]
     pub model: ModelArgs,
 }
@@ -92,12 +109,18 @@ pub struct DecodeArgs {
 pub struct TransferArgs {
     /// The file whose motion is transferred.
     pub src: PathBuf,
+    /// The take of SRC to read; default: the first.
+    #[arg(long, value_name = "NAME")]
+    pub take: Option<String>,
     /// The file whose skeleton receives it (any readable format).
     #[arg(long = "to", value_name = "TARGET")]
     pub to: PathBuf,
+    /// The take of TARGET to read; default: the first.
+    #[arg(long, value_name = "NAME")]
+    pub to_take: Option<String>,
     /// The BVH file to write.
-    #[arg(short = 'o', long = "output")]
-    pub output: PathBuf,
+    #[command(flatten)]
+    pub output: OutputArgs,
     #[command(flatten)]
     pub model: ModelArgs,
 }
@@ -106,9 +129,12 @@ pub struct TransferArgs {
 pub struct ReconstructArgs {
     /// The motion file.
     pub input: PathBuf,
+    /// The take to read; default: the first.
+    #[arg(long, value_name = "NAME")]
+    pub take: Option<String>,
     /// The BVH file to write.
-    #[arg(short = 'o', long = "output")]
-    pub output: PathBuf,
+    #[command(flatten)]
+    pub output: OutputArgs,
     #[command(flatten)]
     pub model: ModelArgs,
     /// Print the metrics as JSON on stdout.
@@ -130,9 +156,12 @@ pub struct EvalArgs {
     /// The split to evaluate.
     #[arg(long, value_enum, default_value_t = Split::Test)]
     pub split: Split,
-    /// The metrics.json to write.
+    /// The metrics.json to write (- for stdout).
     #[arg(short = 'o', long = "output", required_unless_present = "check")]
     pub output: Option<PathBuf>,
+    /// Replace the metrics file if it exists.
+    #[arg(long)]
+    pub force: bool,
     /// The table printed: md or csv.
     #[arg(long, value_enum, default_value_t = TableFormat::Md)]
     pub table: TableFormat,
@@ -141,8 +170,8 @@ pub struct EvalArgs {
     /// joints against the exact ground truth, and the token-distance correlation).
     #[arg(long, value_name = "DIR")]
     pub transfer: Option<PathBuf>,
-    /// Repeats of the shuffled text metrics and diversity.
-    #[arg(long, default_value_t = 20)]
+    /// Repeats of the shuffled text metrics and diversity, 1 to 1000.
+    #[arg(long, default_value_t = 20, value_parser = super::positive, allow_hyphen_values = true)]
     pub repeats: usize,
     /// Compare BASELINE.json against --against: non-zero exit when a metric is worse by
     /// more than --tolerance (relative), in its own direction.
@@ -151,13 +180,13 @@ pub struct EvalArgs {
     /// The metrics.json checked against the baseline.
     #[arg(long, value_name = "metrics.json")]
     pub against: Option<PathBuf>,
-    /// Relative tolerance of --check.
-    #[arg(long, default_value_t = 0.02)]
+    /// Relative tolerance of --check, in [0, 10].
+    #[arg(long, default_value_t = 0.02, value_parser = super::tolerance, allow_hyphen_values = true)]
     pub tolerance: f64,
-    /// Cores to use (0: all): that many tokenizer copies run batches side by side,
-    /// each single-threaded; the text encoder and evaluator take as many intra-op
+    /// Cores to use, 0 to 1024 (0: all): that many tokenizer copies run batches side by
+    /// side, each single-threaded; the text encoder and evaluator take as many intra-op
     /// threads.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_parser = super::threads, allow_hyphen_values = true)]
     pub threads: usize,
 }
 
@@ -175,64 +204,89 @@ fn text_encoder(threads: usize) -> Result<TextEncoder> {
     Ok(TextEncoder::load(&text::default_dir(), threads)?)
 }
 
-fn prepare(path: &Path, text: &mut TextEncoder) -> Result<Prepared> {
-    Ok(tokenize::prepare(path, None, text)?)
+/// A motion file read before any model loads (a bad file fails fast), and its take.
+struct Input<'a> {
+    path: &'a Path,
+    takes: Vec<uvu::ingest::Take>,
+    take: Option<&'a str>,
+}
+
+impl<'a> Input<'a> {
+    /// Every take of `path`.
+    fn read(path: &'a Path, take: Option<&'a str>) -> Result<Input<'a>> {
+        let takes = uvu::ingest::read_path(path, None)?;
+        Ok(Input { path, takes, take })
+    }
+
+    /// Every take of a target file, at rest when it has no animation.
+    fn target(path: &'a Path, take: Option<&'a str>) -> Result<Input<'a>> {
+        let takes = uvu::ingest::read_skeleton_path(path)?;
+        Ok(Input { path, takes, take })
+    }
+
+    fn prepare(self, text: &mut TextEncoder) -> Result<Prepared> {
+        Ok(tokenize::prepare_takes(
+            self.path, self.takes, self.take, text,
+        )?)
+    }
 }
 
 /// `uvu tokenize`.
 pub fn tokenize(a: &TokenizeArgs) -> Result<()> {
     let args = &a.model;
+    let output = json_output(&a.output.output, a.output.force)?;
+    let input = Input::read(&a.input, a.take.as_deref())?;
     let mut model = args.load()?;
-    let p = prepare(&a.input, &mut text_encoder(args.threads)?)?;
-    Ok(uvu::dataset::build::write_json(
-        &a.output,
-        &tokenize::tokenize(&mut model, &p)?,
-    )?)
+    let p = input.prepare(&mut text_encoder(args.threads)?)?;
+    write_json(&tokenize::tokenize(&mut model, &p)?, &output)
 }
 
 /// `uvu decode`.
 pub fn decode(a: &DecodeArgs) -> Result<()> {
-    let (args, output) = (&a.model, &a.output);
+    let args = &a.model;
+    let output = bvh_output(&a.output.output, a.output.force)?;
     let codes = CodesFile::load(&a.codes)?;
+    let target = Input::target(&a.skeleton, a.take.as_deref())?;
     let mut model = args.load()?;
-    if codes.downsample != model.downsample() {
-        bail!(
-            "the codes have downsample {}, the model {} has {}",
-            codes.downsample,
-            model.info.name,
-            model.downsample()
-        );
-    }
-    let target = prepare(&a.skeleton, &mut text_encoder(args.threads)?)?;
+    tokenize::check_codes(&model, &codes).with_context(|| a.codes.display().to_string())?;
+    let target = target.prepare(&mut text_encoder(args.threads)?)?;
     let theta = tokenize::decode(&mut model, &codes, &target)?;
-    write_bvh(&tokenize::motion_on(&target, &theta, codes.fps), output)
+    write_bvh(&tokenize::motion_on(&target, &theta, codes.fps), &output)
 }
 
 /// `uvu transfer`.
 pub fn transfer(a: &TransferArgs) -> Result<()> {
-    let (args, output) = (&a.model, &a.output);
+    let args = &a.model;
+    let output = bvh_output(&a.output.output, a.output.force)?;
+    let source = Input::read(&a.src, a.take.as_deref())?;
+    let target = Input::target(&a.to, a.to_take.as_deref())?;
     let mut model = args.load()?;
     let mut text = text_encoder(args.threads)?;
-    let source = prepare(&a.src, &mut text)?;
-    let target = prepare(&a.to, &mut text)?;
+    let source = source.prepare(&mut text)?;
+    let target = target.prepare(&mut text)?;
     let codes = tokenize::tokenize(&mut model, &source)?;
     let theta = tokenize::decode(&mut model, &codes, &target)?;
-    write_bvh(&tokenize::motion_on(&target, &theta, codes.fps), output)
+    write_bvh(&tokenize::motion_on(&target, &theta, codes.fps), &output)
 }
 
 /// `uvu reconstruct`.
 pub fn reconstruct(a: &ReconstructArgs) -> Result<()> {
-    let (input, output, args, as_json) = (&a.input, &a.output, &a.model, a.json);
+    let (input, args, as_json) = (&a.input, &a.model, a.json);
+    let output = bvh_output(&a.output.output, a.output.force)?;
+    if as_json && output == uvu::fsio::Output::Stdout {
+        bail!("--json and -o - both print on stdout: give -o a file");
+    }
+    let read = Input::read(input, a.take.as_deref())?;
     let mut model = args.load()?;
-    let p = prepare(input, &mut text_encoder(args.threads)?)?;
+    let p = read.prepare(&mut text_encoder(args.threads)?)?;
     let (theta, e) = tokenize::reconstruct(&mut model, &p)?;
-    write_bvh(&tokenize::motion_on(&p, &theta, p.clip.fps()), output)?;
+    write_bvh(&tokenize::motion_on(&p, &theta, p.clip.fps()), &output)?;
     if as_json {
         let v = json!({"model": model.info.name, "frames": p.theta.frames,
             "mpjpe": e.mpjpe, "mpjpe_nt": e.mpjpe_nt, "geodist_deg": e.geodist_deg});
-        println!("{v}");
-    } else {
-        println!(
+        outln!("{v}");
+    } else if output != uvu::fsio::Output::Stdout {
+        outln!(
             "{}: MPJPE {:.4}  MPJPE-NT {:.4} (diameter units)  GeoDist {:.2} deg  ({} frames, model {})",
             input.display(),
             e.mpjpe,
@@ -251,7 +305,7 @@ pub fn eval(a: &EvalArgs) -> Result<()> {
         return check(baseline, against, a.tolerance);
     }
     let data = a.data.as_ref().context("--data is required")?;
-    let output = a.output.as_ref().context("-o is required")?;
+    let output = json_output(a.output.as_ref().context("-o is required")?, a.force)?;
     let models = if a.models.is_empty() {
         vec![default_model("nec")?.dir]
     } else {
@@ -294,13 +348,17 @@ pub fn eval(a: &EvalArgs) -> Result<()> {
         data: data.display().to_string(),
         split: a.split.name().to_string(),
         evaluator: space.as_ref().map(|s| s.evaluator.info.name.clone()),
+        clips: Some(set.clips.len()),
     };
-    uvu::dataset::build::write_json(output, &metrics)?;
-    print!("{}", report::table(&metrics, a.table.name()));
+    write_json(&metrics, &output)?;
+    if output == uvu::fsio::Output::Stdout {
+        return Ok(());
+    }
+    outln!("{}", report::table(&metrics, a.table.name()).trim_end());
     let shown = |x: Option<f64>| x.map_or("null".to_string(), |x| x.to_string());
     for m in &metrics.models {
         if let Some(t) = &m.transfer {
-            println!(
+            outln!(
                 "transfer {}: {} pairs, MPJPE on shared joints {} (+-{}), token-distance Pearson r {} ({} pairs)",
                 m.id,
                 t.pairs,
@@ -315,15 +373,22 @@ pub fn eval(a: &EvalArgs) -> Result<()> {
 }
 
 fn read_metrics(path: &Path) -> Result<MetricsFile> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let text = uvu::fsio::read_text(path)?;
     serde_json::from_str(&text).with_context(|| format!("{}: not a metrics.json", path.display()))
 }
 
 fn check(baseline: &Path, against: &Path, tolerance: f64) -> Result<()> {
-    let worse = report::check(&read_metrics(baseline)?, &read_metrics(against)?, tolerance);
+    let (b, a) = (read_metrics(baseline)?, read_metrics(against)?);
+    report::comparable(&b, &a).map_err(|why| {
+        anyhow::anyhow!(
+            "{} cannot be checked against {}: {why}",
+            against.display(),
+            baseline.display()
+        )
+    })?;
+    let worse = report::check(&b, &a, tolerance);
     if worse.is_empty() {
-        println!(
+        outln!(
             "{}: no metric worse than {} by more than {:.1}%",
             against.display(),
             baseline.display(),

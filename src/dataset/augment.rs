@@ -78,17 +78,19 @@ pub fn augment(
     data: &Path,
     out: &Path,
     opts: &AugmentOptions,
+    force: bool,
     progress: &dyn Progress,
 ) -> Result<Summary, BuildError> {
     let started = std::time::Instant::now();
+    crate::fsio::check_out_dir(out, &[data])?;
     let skeletons: HashMap<String, SkeletonRow> =
         shards::read_skeletons(&data.join("skeletons.parquet"))?
             .into_iter()
             .map(|s| (s.skeleton.clone(), s))
             .collect();
     let source: Manifest = read_json(&data.join("manifest.json"))?;
+    super::prepare_out(out, &[data], force)?;
     progress.set_total(source.clips as u64);
-    std::fs::create_dir_all(out).map_err(crate::dataset::build::io_err(out))?;
     let mut summary = Summary::default();
     let mut new_skeletons: BTreeMap<String, SkeletonRow> = BTreeMap::new();
     let mut rejects = Vec::new();

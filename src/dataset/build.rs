@@ -40,6 +40,8 @@ pub struct BuildOptions {
     pub shard: Option<(usize, usize)>,
     /// Files per chunk.
     pub chunk_files: usize,
+    /// Replace what `out` holds unless it is this build's own (then the build resumes).
+    pub force: bool,
 }
 
 /// Why a build or merge failed (a rejected input is not a failure).
@@ -49,6 +51,8 @@ pub enum BuildError {
     Io { path: String, err: std::io::Error },
     #[error(transparent)]
     Shard(#[from] ShardError),
+    #[error(transparent)]
+    File(#[from] crate::fsio::FileError),
     #[error("{0}")]
     Invalid(String),
 }
@@ -167,6 +171,9 @@ struct ChunkDone {
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 struct BuildInfo {
     source: String,
+    /// The real path of `--input` (a rerun with the same one resumes).
+    #[serde(default)]
+    input: String,
     pipeline_file: String,
     pipeline_sha256: String,
     inputs: usize,
@@ -191,31 +198,9 @@ pub fn discover(input: &Path) -> Result<Vec<String>, BuildError> {
 }
 
 /// Every file under `input` with one of these extensions (ASCII case ignored), as
-/// `/`-separated paths relative to it, sorted.
+/// `/`-separated paths relative to it, sorted ([`crate::fsio::walk`]).
 pub fn discover_with(input: &Path, extensions: &[&str]) -> Result<Vec<String>, BuildError> {
-    let mut out = Vec::new();
-    let mut stack = vec![input.to_path_buf()];
-    while let Some(dir) = stack.pop() {
-        for entry in std::fs::read_dir(&dir).map_err(io_err(&dir))? {
-            let path = entry.map_err(io_err(&dir))?.path();
-            if path.is_dir() {
-                stack.push(path);
-            } else if path
-                .extension()
-                .and_then(|e| e.to_str())
-                .is_some_and(|e| extensions.iter().any(|x| e.eq_ignore_ascii_case(x)))
-            {
-                let rel = path.strip_prefix(input).unwrap_or(&path);
-                let parts: Vec<String> = rel
-                    .components()
-                    .map(|c| c.as_os_str().to_string_lossy().into_owned())
-                    .collect();
-                out.push(parts.join("/"));
-            }
-        }
-    }
-    out.sort();
-    Ok(out)
+    Ok(crate::fsio::walk(input, extensions)?.files)
 }
 
 fn chunk_dir(out: &Path, chunk: usize) -> PathBuf {
@@ -225,12 +210,26 @@ fn chunk_dir(out: &Path, chunk: usize) -> PathBuf {
 /// Builds (or resumes) a dataset; merges it unless `shard` is set.
 pub fn build(opts: &BuildOptions, progress: &dyn Progress) -> Result<Summary, BuildError> {
     let started = std::time::Instant::now();
-    if !opts.input.is_dir() {
-        return Err(BuildError::Invalid(format!(
-            "{}: not a folder",
-            opts.input.display()
-        )));
-    }
+    let input = std::fs::canonicalize(&opts.input)
+        .map_err(io_err(&opts.input))?
+        .display()
+        .to_string();
+    let resumes = read_json::<BuildInfo>(&opts.out.join("build.json")).is_ok_and(|b| {
+        (
+            &b.source,
+            &b.input,
+            &b.pipeline_sha256,
+            b.chunk_files,
+            b.shard,
+        ) == (
+            &opts.source,
+            &input,
+            &opts.pipeline.sha256,
+            opts.chunk_files,
+            opts.shard,
+        )
+    });
+    crate::fsio::check_out_dir(&opts.out, &[&opts.input])?;
     let side = match opts.source.as_str() {
         "humanml3d" => Some(humanml3d::load(&opts.input)?),
         _ => None,
@@ -239,6 +238,21 @@ pub fn build(opts: &BuildOptions, progress: &dyn Progress) -> Result<Summary, Bu
         Some(ctx) => humanml3d::inputs(&opts.input, ctx)?,
         None => discover_with(&opts.input, source_extensions(&opts.source))?,
     };
+    if files.is_empty() {
+        let wanted: Vec<String> = source_extensions(&opts.source)
+            .iter()
+            .map(|x| format!(".{x}"))
+            .collect();
+        return Err(BuildError::Invalid(format!(
+            "{}: no input file (--source {} reads {})",
+            opts.input.display(),
+            opts.source,
+            wanted.join(", ")
+        )));
+    }
+    if !resumes {
+        super::prepare_out(&opts.out, &[&opts.input], opts.force)?;
+    }
     let captions = captions::Captions::load(&opts.pipeline.pipeline.captions, &opts.input)?;
     let nearest = nearest_names();
     let size = opts.chunk_files.max(1);
@@ -249,6 +263,7 @@ pub fn build(opts: &BuildOptions, progress: &dyn Progress) -> Result<Summary, Bu
     std::fs::create_dir_all(opts.out.join(".chunks")).map_err(io_err(&opts.out))?;
     let info = BuildInfo {
         source: opts.source.clone(),
+        input,
         pipeline_file: opts.pipeline.file.clone(),
         pipeline_sha256: opts.pipeline.sha256.clone(),
         inputs: files.len(),
@@ -277,7 +292,7 @@ pub fn build(opts: &BuildOptions, progress: &dyn Progress) -> Result<Summary, Bu
         }
     }
     let mut summary = if opts.shard.is_none() {
-        merge_with(std::slice::from_ref(&opts.out), &opts.out, &nearest)?
+        merge_with(std::slice::from_ref(&opts.out), &opts.out, &nearest, None)?
     } else {
         Summary {
             inputs: mine.iter().map(|&k| chunk_len(files.len(), size, k)).sum(),
@@ -310,13 +325,14 @@ fn chunk_is_done(
     if done.inputs.len() != inputs.len() || done.side_sha256 != side_sha256(side) {
         return Ok(false);
     }
+    let cap = opts.pipeline.pipeline.max_file_bytes;
     let same = inputs
         .par_iter()
         .zip(&done.inputs)
         .all(|(rel, (path, sha))| {
             // A missing input (an index row's absent file) is done when it was missing then.
             rel == path
-                && std::fs::read(opts.input.join(rel))
+                && crate::fsio::read_file(&opts.input.join(rel), cap)
                     .map_or(sha.is_empty(), |b| &super::file::sha256_hex(&b) == sha)
         });
     Ok(same)
@@ -406,12 +422,27 @@ pub(crate) fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T, 
 
 /// Unions the chunks of build folders (one build, or the workers of a `--shard` build),
 /// dedupes clips across them and writes one dataset to `out`.
-pub fn merge(data: &[PathBuf], out: &Path) -> Result<Summary, BuildError> {
-    merge_with(data, out, &nearest_names())
+/// `out` must not be one of them; what it holds is replaced only with `force`.
+/// Folders that are all complete datasets (manifest.json: builds of any source,
+/// `uvu augment` outputs) are joined instead ([`super::join::join`]).
+pub fn merge(data: &[PathBuf], out: &Path, force: bool) -> Result<Summary, BuildError> {
+    let inputs: Vec<&Path> = data.iter().map(PathBuf::as_path).collect();
+    crate::fsio::check_out_dir(out, &inputs)?;
+    if data.iter().all(|d| d.join("manifest.json").is_file()) {
+        return super::join::join(data, out, force);
+    }
+    merge_with(data, out, &nearest_names(), Some(force))
 }
 
 /// [`merge`] with the build's name fallback (for the `nearest_names` of the manifest).
-fn merge_with(data: &[PathBuf], out: &Path, nearest: &NearestNames) -> Result<Summary, BuildError> {
+/// Once the chunks are all found, `out` is readied ([`super::prepare_out`] with `force`),
+/// or with `None` (a build merging its own folder) just created.
+fn merge_with(
+    data: &[PathBuf],
+    out: &Path,
+    nearest: &NearestNames,
+    force: Option<bool>,
+) -> Result<Summary, BuildError> {
     let started = std::time::Instant::now();
     let infos: Vec<BuildInfo> = data
         .iter()
@@ -461,7 +492,14 @@ fn merge_with(data: &[PathBuf], out: &Path, nearest: &NearestNames) -> Result<Su
             missing.join(", ")
         )));
     }
-    std::fs::create_dir_all(out).map_err(io_err(out))?;
+    match force {
+        Some(force) => super::prepare_out(
+            out,
+            &data.iter().map(PathBuf::as_path).collect::<Vec<_>>(),
+            force,
+        )?,
+        None => std::fs::create_dir_all(out).map_err(io_err(out))?,
+    }
     let mut seen: HashMap<String, String> = HashMap::new();
     let mut skeletons: BTreeMap<String, SkeletonRow> = BTreeMap::new();
     let mut rejects: Vec<RejectRow> = Vec::new();

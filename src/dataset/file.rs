@@ -82,11 +82,11 @@ pub fn process_file(
 ) -> FileResult {
     let pipeline = cx.pipeline;
     let path = input.join(rel);
-    let bytes = match std::fs::read(&path) {
+    let bytes = match crate::fsio::read_file(&path, pipeline.max_file_bytes) {
         Ok(b) => b,
         Err(e) => {
             let mut result = FileResult::new(String::new());
-            result.reject(rel, "read", e.to_string());
+            result.reject(rel, "read", e.reason());
             return result;
         }
     };

@@ -118,7 +118,7 @@ pub fn inputs(input: &Path, ctx: &Context) -> Result<Vec<String>, BuildError> {
 pub fn process(input: &Path, rel: &str, ctx: &Context, cx: &clean::Context) -> FileResult {
     let pipeline = cx.pipeline;
     let rows = ctx.rows.get(rel).map_or(&[][..], Vec::as_slice);
-    let bytes = std::fs::read(input.join(rel));
+    let bytes = crate::fsio::read_file(&input.join(rel), pipeline.max_file_bytes);
     let mut result = FileResult::new(bytes.as_ref().map_or(String::new(), |b| sha256_hex(b)));
     if rows.is_empty() {
         result.reject(rel, "index", "not in index.csv".into());
@@ -141,7 +141,7 @@ pub fn process(input: &Path, rel: &str, ctx: &Context, cx: &clean::Context) -> F
     let bytes = match bytes {
         Ok(b) => b,
         Err(e) => {
-            reject_all(&mut result, "read", &format!("{rel}: {e}"));
+            reject_all(&mut result, "read", &format!("{rel}: {}", e.reason()));
             return result;
         }
     };

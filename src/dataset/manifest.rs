@@ -33,6 +33,9 @@ pub struct Manifest {
     /// The motion shards, in order.
     pub shards: Vec<String>,
     pub counts: Counts,
+    /// `uvu merge` of complete datasets: the folders joined, in order.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub joined: Option<Vec<String>>,
     /// A build: frames dropped after the last window (fewer than the shortest clip).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tail_frames_dropped: Option<u64>,
@@ -63,6 +66,7 @@ impl Manifest {
             pipeline,
             augmented_from: None,
             augment: None,
+            joined: None,
             inputs: summary.inputs,
             clips: summary.clips,
             rejects: summary.rejects,

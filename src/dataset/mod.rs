@@ -8,6 +8,7 @@ pub mod build;
 pub mod captions;
 mod file;
 pub mod humanml3d;
+pub mod join;
 pub mod manifest;
 pub mod shards;
 
@@ -24,6 +25,49 @@ use crate::rotation::EulerOrder;
 use crate::skeleton::EndSite;
 use shards::{MotionRow, ShardError, SkeletonRow};
 
+/// Whether `name` is a file a dataset folder is made of (what `--force` replaces).
+fn is_dataset_file(name: &str) -> bool {
+    matches!(
+        name,
+        "manifest.json" | "build.json" | "skeletons.parquet" | "rejects.parquet" | ".chunks"
+    ) || (name.starts_with("motions-") && name.ends_with(".parquet"))
+}
+
+/// Readies the output folder of a command that reads `inputs`
+/// ([`crate::fsio::check_out_dir`]): a folder that holds anything is refused unless
+/// `force`, which removes the dataset files in it (and nothing else); then it is created.
+pub(crate) fn prepare_out(out: &Path, inputs: &[&Path], force: bool) -> Result<(), BuildError> {
+    crate::fsio::check_out_dir(out, inputs)?;
+    if !crate::fsio::is_empty_dir(out) {
+        if !force {
+            let what = if out.join("manifest.json").is_file() || out.join("build.json").is_file() {
+                "holds a dataset"
+            } else {
+                "is not empty"
+            };
+            return Err(BuildError::Invalid(format!(
+                "{}: {what}; give --force to replace it, or another --out",
+                out.display()
+            )));
+        }
+        let io = build::io_err(out);
+        for entry in std::fs::read_dir(out).map_err(&io)? {
+            let entry = entry.map_err(&io)?;
+            if !is_dataset_file(&entry.file_name().to_string_lossy()) {
+                continue;
+            }
+            let path = entry.path();
+            let removed = if entry.file_type().map_err(&io)?.is_dir() {
+                std::fs::remove_dir_all(&path)
+            } else {
+                std::fs::remove_file(&path)
+            };
+            removed.map_err(build::io_err(&path))?;
+        }
+    }
+    std::fs::create_dir_all(out).map_err(build::io_err(out))
+}
+
 /// The motion shards of a dataset folder, sorted.
 pub fn motion_shards(data: &Path) -> Result<Vec<PathBuf>, BuildError> {
     let entries = std::fs::read_dir(data).map_err(|err| BuildError::Io {
@@ -39,6 +83,13 @@ pub fn motion_shards(data: &Path) -> Result<Vec<PathBuf>, BuildError> {
         })
         .collect();
     out.sort();
+    if out.is_empty() && data.join("build.json").is_file() {
+        return Err(BuildError::Invalid(format!(
+            "{}: the folder of a `uvu build --shard` worker (or an unfinished build), not a \
+             dataset yet: `uvu merge --data` every worker's folder `--out DIR` makes one",
+            data.display()
+        )));
+    }
     if out.is_empty() {
         return Err(BuildError::Invalid(format!(
             "{}: no motions-*.parquet: not a dataset folder (run `uvu build` first)",

@@ -38,6 +38,9 @@ use super::scene::{Rig, motion_from_matrices};
 use super::{DEFAULT_FPS, Take};
 use crate::rotation::{Axis, euler_to_quat};
 
+/// The take name of a file read at rest.
+pub const REST_POSE: &str = "rest pose";
+
 /// KTime ticks per second.
 pub const KTIME_PER_SECOND: f64 = 46_186_158_000.0;
 
@@ -45,8 +48,14 @@ const BINARY_MAGIC: &[u8] = b"Kaydara FBX Binary  \0";
 
 /// Reads the takes of a binary FBX file; the error is the reason it cannot be used.
 pub fn read(bytes: &[u8], fps: Option<f64>) -> Result<Vec<Take>, String> {
+    read_takes(bytes, fps, false)
+}
+
+/// [`read`], or with `rest` a file without animation as one still frame of its models'
+/// own transforms (a rigged character's bind pose), take `rest pose`.
+pub fn read_takes(bytes: &[u8], fps: Option<f64>, rest: bool) -> Result<Vec<Take>, String> {
     let scene = Scene::parse(bytes)?;
-    let sampled = scene.sample(fps)?;
+    let sampled = scene.sample(fps, rest)?;
     Ok(sampled
         .takes
         .into_iter()
@@ -67,7 +76,7 @@ pub fn read(bytes: &[u8], fps: Option<f64>) -> Result<Vec<Take>, String> {
 /// World matrices of every joint of every take (name, `frames * joints`), straight from
 /// the scene graph: for tests that compare a converted clip against the scene itself.
 pub fn world_matrices(bytes: &[u8], fps: Option<f64>) -> Result<Vec<(String, Vec<DMat4>)>, String> {
-    let sampled = Scene::parse(bytes)?.sample(fps)?;
+    let sampled = Scene::parse(bytes)?.sample(fps, false)?;
     Ok(sampled
         .takes
         .into_iter()
@@ -495,7 +504,7 @@ impl Scene {
         out
     }
 
-    fn sample(&self, fps: Option<f64>) -> Result<Sampled, String> {
+    fn sample(&self, fps: Option<f64>, rest: bool) -> Result<Sampled, String> {
         let fps = fps.or(self.settings.fps).unwrap_or(DEFAULT_FPS);
         // Per stack: its first layer's channels.
         let mut per_stack = Vec::new();
@@ -565,7 +574,7 @@ impl Scene {
                     if lo.is_finite() { (lo, hi) } else { (0.0, 0.0) }
                 }
             };
-            let frames = ((stop - start) * fps + 1e-6).floor() as usize + 1;
+            let frames = super::scene::frame_count(start, stop, fps)?;
             let n = joints.len();
             let mut local = Vec::with_capacity(frames * n);
             for k in 0..frames {
@@ -590,6 +599,21 @@ impl Scene {
                 name: stack.name.clone(),
                 local,
                 warnings,
+            });
+        }
+        if takes.is_empty() && rest {
+            let mut root = DMat4::IDENTITY;
+            for id in &above {
+                root *= self.evaluate(*id, None, 0.0);
+            }
+            let eval = |(j, id): (usize, &i64)| {
+                let m = self.evaluate(*id, None, 0.0);
+                if j == 0 { root * m } else { m }
+            };
+            takes.push(SampledTake {
+                name: REST_POSE.into(),
+                local: joints.iter().enumerate().map(eval).collect(),
+                warnings: vec!["no animation: one frame of the rest (bind) pose".into()],
             });
         }
         if takes.is_empty() {
@@ -737,6 +761,24 @@ fn settings(node: Option<NodeHandle<'_>>) -> Settings {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_file_without_animation_is_read_at_rest_when_asked() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/samples/blender_cmu_02_01.fbx");
+        let bytes = std::fs::read(path).unwrap();
+        let mut scene = Scene::parse(&bytes).unwrap();
+        let animated = scene.sample(None, false).unwrap();
+        scene.stacks.clear();
+        assert_eq!(
+            scene.sample(None, false).err().as_deref(),
+            Some("no animation")
+        );
+        let rest = scene.sample(None, true).unwrap();
+        assert_eq!(rest.rig.names, animated.rig.names);
+        assert_eq!(rest.takes.len(), 1);
+        assert_eq!(rest.takes[0].name, REST_POSE);
+        assert_eq!(rest.takes[0].local.len(), rest.rig.names.len());
+    }
 
     #[test]
     fn fbx_euler_xyz_turns_about_x_first() {

@@ -33,6 +33,17 @@ use super::{DEFAULT_FPS, Take};
 /// Reads the takes of a .gltf or .glb file (`path` locates external buffers); the error
 /// is the reason it cannot be used.
 pub fn read(path: &Path, bytes: &[u8], fps: Option<f64>) -> Result<Vec<Take>, String> {
+    read_takes(path, bytes, fps, false)
+}
+
+/// [`read`], or with `rest` a file without animation of its skin as one still frame of
+/// the skin at rest (the nodes' own transforms), take `rest pose`.
+pub fn read_takes(
+    path: &Path,
+    bytes: &[u8],
+    fps: Option<f64>,
+    rest: bool,
+) -> Result<Vec<Take>, String> {
     let gltf = gltf::Gltf::from_slice(bytes).map_err(|e| format!("glTF parse error: {e}"))?;
     let buffers = load_buffers(path, &gltf)?;
     let doc = &gltf.document;
@@ -65,12 +76,23 @@ pub fn read(path: &Path, bytes: &[u8], fps: Option<f64>) -> Result<Vec<Take>, St
                 (lo.min(t), hi.max(t))
             });
         let (lo, hi) = if lo.is_finite() { (lo, hi) } else { (0.0, 0.0) };
-        let frames = ((hi - lo) * fps + 1e-6).floor() as usize + 1;
+        let frames = super::scene::frame_count(lo, hi, fps)?;
         let local = skeleton.sample(doc, &samplers, lo, fps, frames);
         let (motion, mut warnings) = motion_from_matrices(&skeleton.rig, 1.0 / fps, &local);
         warnings.extend(skeleton.warnings.iter().cloned());
         takes.push(Take {
             name: Some(take_name(anim)),
+            motion,
+            warnings,
+            frames_declared: None,
+        });
+    }
+    if takes.is_empty() && rest {
+        let local = skeleton.sample(doc, &Samplers::new(), 0.0, fps, 1);
+        let (motion, mut warnings) = motion_from_matrices(&skeleton.rig, 1.0 / fps, &local);
+        warnings.push("no animation: one frame of the skin at rest".into());
+        takes.push(Take {
+            name: Some(super::fbx::REST_POSE.into()),
             motion,
             warnings,
             frames_declared: None,
@@ -112,8 +134,8 @@ fn load_buffers(path: &Path, gltf: &gltf::Gltf) -> Result<Vec<Vec<u8>>, String> 
                         .parent()
                         .unwrap_or(Path::new(""))
                         .join(percent_decode(uri));
-                    std::fs::read(&file)
-                        .map_err(|e| format!("buffer {}: {}: {e}", b.index(), file.display()))?
+                    crate::fsio::read_file(&file, crate::fsio::MAX_FILE_BYTES)
+                        .map_err(|e| format!("buffer {}: {e}", b.index()))?
                 }
             };
             if data.len() < b.length() {
@@ -418,7 +440,7 @@ pub fn world_matrices(path: &Path, fps: f64) -> Result<Vec<(String, Vec<DMat4>)>
             .filter_map(|s| s.times_s.first().copied())
             .fold(f64::INFINITY, f64::min);
         let lo = if lo.is_finite() { lo } else { 0.0 };
-        let frames = ((hi - lo) * fps + 1e-6).floor() as usize + 1;
+        let frames = super::scene::frame_count(lo, hi, fps)?;
         let local = skeleton.sample(&gltf.document, &samplers, lo, fps, frames);
         let world = super::scene::world_matrices(&skeleton.rig, &local);
         out.push((take_name(&anim), world));

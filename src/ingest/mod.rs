@@ -73,8 +73,8 @@ pub struct Take {
 /// Why a file gave no take.
 #[derive(Debug, Error)]
 pub enum IngestError {
-    #[error("{}: {err}", path.display())]
-    Io { path: PathBuf, err: std::io::Error },
+    #[error(transparent)]
+    File(#[from] crate::fsio::FileError),
     #[error(transparent)]
     Bvh(#[from] bvh::ReadError),
     /// The file cannot be used; `reason` says why (e.g. "no animation").
@@ -87,7 +87,7 @@ impl IngestError {
     #[must_use]
     pub fn reason(&self) -> String {
         match self {
-            IngestError::Io { err, .. } => err.to_string(),
+            IngestError::File(e) => e.reason(),
             IngestError::Bvh(bvh::ReadError::Io { err, .. }) => err.to_string(),
             IngestError::Bvh(bvh::ReadError::Parse { err, .. }) => err.to_string(),
             IngestError::Rejected { reason, .. } => reason.clone(),
@@ -117,18 +117,44 @@ pub fn choose_take(path: &Path, takes: &[Take], name: Option<&str>) -> Result<us
     })
 }
 
-/// Reads every take of the file at `path` (see the module doc for `fps`).
+/// Reads every take of the file at `path` (see the module doc for `fps`); a special file
+/// (FIFO, device) or one over [`crate::fsio::MAX_FILE_BYTES`] is refused unread.
 pub fn read_path(path: &Path, fps: Option<f64>) -> Result<Vec<Take>, IngestError> {
-    let bytes = std::fs::read(path).map_err(|err| IngestError::Io {
-        path: path.to_path_buf(),
-        err,
-    })?;
+    let bytes = crate::fsio::read_file(path, crate::fsio::MAX_FILE_BYTES)?;
     read_bytes(path, &bytes, fps)
+}
+
+/// The takes of a file whose skeleton is wanted (a target of transfer or decode): as
+/// [`read_path`], except that a file without animation gives one still frame at rest, take
+/// `rest pose`: an FBX's bind pose, a glTF skin at rest, a BVH of 0 frames at its OFFSETs.
+pub fn read_skeleton_path(path: &Path) -> Result<Vec<Take>, IngestError> {
+    let bytes = crate::fsio::read_file(path, crate::fsio::MAX_FILE_BYTES)?;
+    let mut takes = read_bytes_with(path, &bytes, None, true)?;
+    for t in &mut takes {
+        let m = &mut t.motion;
+        if m.frames == 0 {
+            m.frames = 1;
+            m.values = vec![0.0; m.skeleton.channel_count()];
+            t.warnings
+                .push("no frames: one frame of the rest pose (the OFFSETs)".into());
+        }
+    }
+    Ok(takes)
 }
 
 /// Reads every take of `bytes`, the contents of the file at `path` (the extension picks
 /// the format; glTF resolves external buffers relative to it).
 pub fn read_bytes(path: &Path, bytes: &[u8], fps: Option<f64>) -> Result<Vec<Take>, IngestError> {
+    read_bytes_with(path, bytes, fps, false)
+}
+
+/// [`read_bytes`]; with `rest`, scene files without animation give their rest pose.
+fn read_bytes_with(
+    path: &Path,
+    bytes: &[u8],
+    fps: Option<f64>,
+    rest: bool,
+) -> Result<Vec<Take>, IngestError> {
     let reject = |reason: String| IngestError::Rejected {
         path: path.to_path_buf(),
         reason,
@@ -146,8 +172,8 @@ pub fn read_bytes(path: &Path, bytes: &[u8], fps: Option<f64>) -> Result<Vec<Tak
                 frames_declared: file.frames_declared,
             }])
         }
-        Some(Format::Fbx) => fbx::read(bytes, fps).map_err(reject),
-        Some(Format::Gltf) => gltf::read(path, bytes, fps).map_err(reject),
+        Some(Format::Fbx) => fbx::read_takes(bytes, fps, rest).map_err(reject),
+        Some(Format::Gltf) => gltf::read_takes(path, bytes, fps, rest).map_err(reject),
         Some(Format::Npz) => {
             let name = path.display().to_string();
             let file = amass::parse(bytes, &name).map_err(|e| reject(e.reason()))?;

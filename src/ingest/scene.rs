@@ -82,6 +82,21 @@ fn split_rotation(m: DMat3) -> (DQuat, f64, bool) {
     (q, scale, uniform)
 }
 
+/// The most frames a scene file is sampled to (over 9 hours at 30 fps).
+pub const MAX_FRAMES: usize = 1_000_000;
+
+/// The frames that sample `start..=stop` seconds at `fps`, refused over [`MAX_FRAMES`].
+pub fn frame_count(start: f64, stop: f64, fps: f64) -> Result<usize, String> {
+    let frames = ((stop - start) * fps + 1e-6).floor() + 1.0;
+    if !(frames.is_finite() && frames <= MAX_FRAMES as f64) {
+        return Err(format!(
+            "{:.3} s of animation at {fps} fps is {frames} frames, over the cap of {MAX_FRAMES}",
+            stop - start
+        ));
+    }
+    Ok(frames.max(1.0) as usize)
+}
+
 /// A motion from `local` transforms (`frames * joints`, frame-major) of `rig`'s joints,
 /// and the warnings the conversion raised (non-uniform or animated scale).
 #[must_use]

@@ -24,6 +24,9 @@ pub struct MetricsFile {
     /// The evaluator's name.
     #[serde(default)]
     pub evaluator: Option<String>,
+    /// The clips of the split evaluated.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clips: Option<usize>,
 }
 
 /// One tokenizer's figures.
@@ -201,6 +204,69 @@ fn gated(s: &SubsetMetrics) -> Vec<Gated> {
         out.push((format!("r_precision@{}", k + 1), v, false));
     }
     out
+}
+
+/// Why `against` cannot be checked against `baseline`: a baseline without a model or
+/// without a metric (the gate could never fail), or the two files of another dataset
+/// (folder name, clip count), split, evaluator or repeat count of the text metrics.
+pub fn comparable(baseline: &MetricsFile, against: &MetricsFile) -> Result<(), String> {
+    let metrics = baseline
+        .models
+        .iter()
+        .flat_map(|m| m.subsets.values())
+        .flat_map(gated)
+        .filter(|g| g.1.is_some())
+        .count();
+    if metrics == 0 {
+        return Err(format!(
+            "the baseline has {} models and no metric: a check against it could never fail",
+            baseline.models.len()
+        ));
+    }
+    let name = |d: &str| {
+        std::path::Path::new(d)
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+    };
+    // The clip count is compared where both files have it (older files do not).
+    let clips = match (baseline.clips, against.clips) {
+        (Some(b), Some(a)) => (Some(b.to_string()), Some(a.to_string())),
+        _ => (None, None),
+    };
+    let repeats = |m: &MetricsFile| {
+        let r: std::collections::BTreeSet<usize> = m
+            .models
+            .iter()
+            .flat_map(|m| m.subsets.values().map(|s| s.repeats))
+            .filter(|&r| r > 0)
+            .collect();
+        Some(format!("{r:?}"))
+    };
+    let differ = [
+        ("data folder", name(&baseline.data), name(&against.data)),
+        (
+            "split",
+            Some(baseline.split.clone()),
+            Some(against.split.clone()),
+        ),
+        (
+            "evaluator",
+            baseline.evaluator.clone(),
+            against.evaluator.clone(),
+        ),
+        ("clip count", clips.0, clips.1),
+        ("repeat count", repeats(baseline), repeats(against)),
+    ];
+    for (what, b, a) in differ {
+        if b != a {
+            return Err(format!(
+                "the {what} differs: {} in the baseline, {} in the file checked",
+                b.unwrap_or("none".into()),
+                a.unwrap_or("none".into())
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Every metric of `against` worse than `baseline`'s by more than `tolerance` (relative),

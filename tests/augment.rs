@@ -119,56 +119,65 @@ fn the_dev_corpus_augments_exactly() {
         rejects.len()
     );
 
-    let by_id: HashMap<&str, &uvu::dataset::shards::MotionRow> =
-        sources.iter().map(|r| (r.id.as_str(), r)).collect();
-    let worst: Vec<(String, f64)> = rows
-        .par_iter()
-        .map(|r| {
-            let source_row = by_id[r.augmented_from.as_deref().unwrap()];
-            let source = clip_of(source_row, &source_skeletons[&source_row.skeleton]);
-            let clip = clip_of(r, &skeletons[&r.skeleton]);
-            assert_eq!(clip.frames, source.frames);
-            let meta: serde_json::Value =
-                serde_json::from_str(r.augmentation.as_deref().unwrap()).unwrap();
-            let (before, after) = (source.world_positions(), clip.world_positions());
-            let (n, m) = (source.joints(), clip.joints());
-            let error = match meta["kind"].as_str().unwrap() {
-                "rest_pose" => {
-                    let t0 = meta["t0"].as_u64().unwrap() as usize;
-                    rest_pose_checks(&source, &clip, t0);
-                    max_distance(&before, &after)
+    // Each source clip and its world positions once, then each of its variants.
+    let mut variants: HashMap<&str, Vec<&uvu::dataset::shards::MotionRow>> = HashMap::new();
+    for r in &rows {
+        variants
+            .entry(r.augmented_from.as_deref().unwrap())
+            .or_default()
+            .push(r);
+    }
+    let check = |r: &uvu::dataset::shards::MotionRow, source: &Clip, before: &[DVec3]| {
+        let clip = clip_of(r, &skeletons[&r.skeleton]);
+        assert_eq!(clip.frames, source.frames);
+        let meta: serde_json::Value =
+            serde_json::from_str(r.augmentation.as_deref().unwrap()).unwrap();
+        let after = clip.world_positions();
+        let (n, m) = (source.joints(), clip.joints());
+        let error = match meta["kind"].as_str().unwrap() {
+            "rest_pose" => {
+                let t0 = meta["t0"].as_u64().unwrap() as usize;
+                rest_pose_checks(source, &clip, t0);
+                max_distance(before, &after)
+            }
+            "mirror" => {
+                let axis = "xyz".find(meta["axis"].as_str().unwrap()).unwrap();
+                let s: Vec<usize> = serde_json::from_value(meta["counterparts"].clone()).unwrap();
+                for (j, &k) in s.iter().enumerate() {
+                    let name = &source.canonical[j];
+                    let opposite = augment::mirror::opposite_name(name).filter(|_| k != j);
+                    assert_eq!(&source.canonical[k], opposite.as_ref().unwrap_or(name));
                 }
-                "mirror" => {
-                    let axis = "xyz".find(meta["axis"].as_str().unwrap()).unwrap();
-                    let s: Vec<usize> =
-                        serde_json::from_value(meta["counterparts"].clone()).unwrap();
-                    for (j, &k) in s.iter().enumerate() {
-                        let name = &source.canonical[j];
-                        let opposite = augment::mirror::opposite_name(name).filter(|_| k != j);
-                        assert_eq!(&source.canonical[k], opposite.as_ref().unwrap_or(name));
-                    }
-                    let want: Vec<DVec3> = (0..source.frames * n)
-                        .map(|i| reflect(before[i - i % n + s[i % n]], axis))
-                        .collect();
-                    max_distance(&want, &after)
-                }
-                "topology" => {
-                    let map: Vec<Option<usize>> =
-                        serde_json::from_value(meta["source_joints"].clone()).unwrap();
-                    assert_eq!(map.len(), m);
-                    let mut worst: f64 = 0.0;
-                    for t in 0..source.frames {
-                        for (i, k) in map.iter().enumerate() {
-                            if let Some(k) = k {
-                                worst = worst.max(after[t * m + i].distance(before[t * n + k]));
-                            }
+                let want: Vec<DVec3> = (0..source.frames * n)
+                    .map(|i| reflect(before[i - i % n + s[i % n]], axis))
+                    .collect();
+                max_distance(&want, &after)
+            }
+            "topology" => {
+                let map: Vec<Option<usize>> =
+                    serde_json::from_value(meta["source_joints"].clone()).unwrap();
+                assert_eq!(map.len(), m);
+                let mut worst: f64 = 0.0;
+                for t in 0..source.frames {
+                    for (i, k) in map.iter().enumerate() {
+                        if let Some(k) = k {
+                            worst = worst.max(after[t * m + i].distance(before[t * n + k]));
                         }
                     }
-                    worst
                 }
-                other => panic!("{other}"),
-            };
-            (r.id.clone(), error)
+                worst
+            }
+            other => panic!("{other}"),
+        };
+        (r.id.clone(), error)
+    };
+    let worst: Vec<(String, f64)> = sources
+        .par_iter()
+        .flat_map_iter(|source_row| {
+            let source = clip_of(source_row, &source_skeletons[&source_row.skeleton]);
+            let before = source.world_positions();
+            let mine = variants.get(source_row.id.as_str()).into_iter().flatten();
+            mine.map(|r| check(r, &source, &before)).collect::<Vec<_>>()
         })
         .collect();
     for (id, error) in &worst {

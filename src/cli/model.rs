@@ -306,6 +306,10 @@ pub fn eval(a: &EvalArgs) -> Result<()> {
     }
     let data = a.data.as_ref().context("--data is required")?;
     let output = json_output(a.output.as_ref().context("-o is required")?, a.force)?;
+    // Not a dataset: say so before any model loads.
+    for dir in std::iter::once(data).chain(&a.transfer) {
+        uvu::dataset::motion_shards(dir)?;
+    }
     let models = if a.models.is_empty() {
         vec![default_model("nec")?.dir]
     } else {

@@ -407,12 +407,10 @@ fn build_chunk(
     write_json(&dir.join("done.json"), &done)
 }
 
-/// Writes `value` as pretty JSON to `path` atomically (a temporary file, then a rename).
+/// Writes `value` as pretty JSON to `path` atomically ([`crate::fsio::write_atomic`]).
 pub fn write_json(path: &Path, value: &impl Serialize) -> Result<(), BuildError> {
-    let tmp = path.with_extension("json.tmp");
     let text = serde_json::to_string_pretty(value).expect("serializable") + "\n";
-    std::fs::write(&tmp, text).map_err(io_err(&tmp))?;
-    std::fs::rename(&tmp, path).map_err(io_err(path))
+    Ok(crate::fsio::write_atomic(path, text.as_bytes())?)
 }
 
 pub(crate) fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T, BuildError> {

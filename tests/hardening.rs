@@ -45,6 +45,22 @@ fn mkfifo(path: &Path) {
     assert!(ok, "mkfifo {}", path.display());
 }
 
+/// A character device node like /dev/zero at `path` (mknod, where permitted: root).
+fn mknod_zero(path: &Path) -> bool {
+    let made = Command::new("mknod")
+        .arg(path)
+        .args(["c", "1", "5"])
+        .status()
+        .is_ok_and(|s| s.success());
+    if !made {
+        eprintln!(
+            "SKIPPED: mknod {} not permitted here (needs root)",
+            path.display()
+        );
+    }
+    made
+}
+
 fn is_fifo(path: &Path) -> bool {
     use std::os::unix::fs::FileTypeExt;
     std::fs::symlink_metadata(path).is_ok_and(|m| m.file_type().is_fifo())
@@ -83,6 +99,18 @@ fn outputs_never_replace_special_files_or_symlinks() {
     fails(&["convert", &walk, "-o", s(&fifo)], 1, &["a FIFO is there"]);
     assert!(is_fifo(&fifo), "the FIFO was replaced");
     fails(&["convert", &walk, "-o", "/dev/null"], 1, &["/dev/null"]);
+    let node = dir.path().join("node.bvh");
+    if mknod_zero(&node) {
+        fails(
+            &["convert", &walk, "-o", s(&node), "--force"],
+            1,
+            &["a character device is there"],
+        );
+        assert!(
+            !std::fs::symlink_metadata(&node).unwrap().is_file(),
+            "the node was replaced"
+        );
+    }
     let target = dir.path().join("target.bvh");
     std::fs::write(&target, "keep").unwrap();
     let link = dir.path().join("link.bvh");
@@ -228,6 +256,7 @@ fn fifos_devices_and_symlink_loops_under_input_are_accounted_for() {
     let raw = raw_folder(dir.path());
     mkfifo(&raw.join("pipe.bvh"));
     std::os::unix::fs::symlink("/dev/zero", raw.join("zero.bvh")).unwrap();
+    let node = mknod_zero(&raw.join("node.bvh"));
     std::fs::create_dir(raw.join("sub")).unwrap();
     std::os::unix::fs::symlink("..", raw.join("sub/loop")).unwrap();
     let ds = dir.path().join("ds");
@@ -238,8 +267,8 @@ fn fifos_devices_and_symlink_loops_under_input_are_accounted_for() {
         String::from_utf8_lossy(&out.stderr)
     );
     let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    // 2 samples + the FIFO + the device; the loop adds nothing.
-    assert_eq!(summary["inputs"], 4, "{summary}");
+    // 2 samples + the FIFO + the device (+ the node); the loop adds nothing.
+    assert_eq!(summary["inputs"], 4 + usize::from(node), "{summary}");
     let rejects = std::fs::read(ds.join("rejects.parquet")).unwrap();
     assert!(!rejects.is_empty());
     let stats = uvu(&["stats", "--data", s(&ds), "--json"]);

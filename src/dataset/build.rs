@@ -153,6 +153,44 @@ pub(crate) fn remove_stale_shards(out: &Path, written: &[String]) -> Result<(), 
     Ok(())
 }
 
+/// The clips kept across the shards of a merge: the first of each motion (content hash)
+/// wins, a later one becomes a reject "duplicate of ID".
+#[derive(Default)]
+pub(crate) struct Dedupe {
+    seen: HashMap<String, String>,
+    pub counts: Counts,
+}
+
+impl Dedupe {
+    /// `rows` without the duplicates of earlier rows (those go to `rejects`); the kept ones
+    /// are counted in `summary` and `self.counts`.
+    pub(crate) fn keep(
+        &mut self,
+        rows: Vec<MotionRow>,
+        summary: &mut Summary,
+        rejects: &mut Vec<RejectRow>,
+    ) -> Vec<MotionRow> {
+        let mut kept = Vec::new();
+        for row in rows {
+            if let Some(original) = self.seen.get(&row.content_hash) {
+                rejects.push(RejectRow {
+                    raw_path: row.raw_path.clone(),
+                    stage: "dedupe".into(),
+                    reason: format!("duplicate of {original}"),
+                });
+                continue;
+            }
+            self.seen.insert(row.content_hash.clone(), row.id.clone());
+            self.counts.add(&row);
+            summary.frames += row.frames as u64;
+            summary.hours += row.frames as f64 / row.fps / 3600.0;
+            kept.push(row);
+        }
+        summary.clips += kept.len();
+        kept
+    }
+}
+
 /// `done.json` of a chunk: its inputs, their hashes, and what it produced.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 struct ChunkDone {
@@ -498,14 +536,13 @@ fn merge_with(
         )?,
         None => std::fs::create_dir_all(out).map_err(io_err(out))?,
     }
-    let mut seen: HashMap<String, String> = HashMap::new();
+    let mut dedupe = Dedupe::default();
     let mut skeletons: BTreeMap<String, SkeletonRow> = BTreeMap::new();
     let mut rejects: Vec<RejectRow> = Vec::new();
     let mut summary = Summary {
         inputs: first.inputs,
         ..Summary::default()
     };
-    let mut counts = Counts::default();
     let mut written = Vec::new();
     for (k, dir) in sources.iter().enumerate() {
         let dir = dir.as_ref().expect("checked above");
@@ -519,23 +556,8 @@ fn merge_with(
                 summary.nearest_names.insert(name, n);
             }
         }
-        let mut kept: Vec<MotionRow> = Vec::new();
-        for row in shards::read_motions(&dir.join("motions.parquet"))? {
-            if let Some(original) = seen.get(&row.content_hash) {
-                rejects.push(RejectRow {
-                    raw_path: row.raw_path.clone(),
-                    stage: "dedupe".into(),
-                    reason: format!("duplicate of {original}"),
-                });
-                continue;
-            }
-            seen.insert(row.content_hash.clone(), row.id.clone());
-            counts.add(&row);
-            summary.frames += row.frames as u64;
-            summary.hours += row.frames as f64 / row.fps / 3600.0;
-            kept.push(row);
-        }
-        summary.clips += kept.len();
+        let rows = shards::read_motions(&dir.join("motions.parquet"))?;
+        let kept = dedupe.keep(rows, &mut summary, &mut rejects);
         let name = format!("motions-{k:05}.parquet");
         shards::write_motions(&out.join(&name), &kept)?;
         written.push(name);
@@ -567,7 +589,13 @@ fn merge_with(
         tail_frames_dropped: Some(summary.tail_frames_dropped),
         unmapped_names: Some(summary.unmapped_names.clone()),
         nearest_names: Some(summary.nearest_names.clone()),
-        ..Manifest::of(&summary, first.source.clone(), pipeline, written, counts)
+        ..Manifest::of(
+            &summary,
+            first.source.clone(),
+            pipeline,
+            written,
+            dedupe.counts,
+        )
     };
     write_json(&out.join("manifest.json"), &manifest)?;
     summary.seconds = started.elapsed().as_secs_f64();

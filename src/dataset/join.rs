@@ -4,11 +4,11 @@
 //! becomes a reject `duplicate of ID`, skeletons are unioned by hash, rejects concatenated,
 //! and manifest.json says which folders were joined.
 
-use std::collections::{BTreeMap, BTreeSet, HashMap};
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
-use super::build::{BuildError, Summary, read_json, write_json};
-use super::manifest::{Counts, Manifest, PipelineRef};
+use super::build::{BuildError, Dedupe, Summary, read_json, write_json};
+use super::manifest::{Manifest, PipelineRef};
 use super::shards::{self, RejectRow, SCHEMA_VERSION, SkeletonRow};
 
 /// Joins the dataset folders `data` (each with manifest.json, of this schema version) into
@@ -34,26 +34,17 @@ pub fn join(data: &[PathBuf], out: &Path, force: bool) -> Result<Summary, BuildE
         .collect::<Result<_, _>>()?;
     let inputs: Vec<&Path> = data.iter().map(PathBuf::as_path).collect();
     super::prepare_out(out, &inputs, force)?;
-    let mut seen: HashMap<String, String> = HashMap::new();
+    let mut dedupe = Dedupe::default();
     let mut ids: BTreeSet<String> = BTreeSet::new();
     let mut skeletons: BTreeMap<String, SkeletonRow> = BTreeMap::new();
     let mut rejects: Vec<RejectRow> = Vec::new();
     let mut summary = Summary::default();
-    let mut counts = Counts::default();
     let mut written = Vec::new();
     for ((d, m), paths) in data.iter().zip(&manifests).zip(&shard_paths) {
         summary.inputs += m.inputs;
         for path in paths {
-            let mut kept = Vec::new();
-            for row in shards::read_motions(path)? {
-                if let Some(original) = seen.get(&row.content_hash) {
-                    rejects.push(RejectRow {
-                        raw_path: row.raw_path.clone(),
-                        stage: "dedupe".into(),
-                        reason: format!("duplicate of {original}"),
-                    });
-                    continue;
-                }
+            let kept = dedupe.keep(shards::read_motions(path)?, &mut summary, &mut rejects);
+            for row in &kept {
                 if !ids.insert(row.id.clone()) {
                     return Err(BuildError::Invalid(format!(
                         "{}: clip id {} is in an earlier --data folder with other motion: \
@@ -63,13 +54,7 @@ pub fn join(data: &[PathBuf], out: &Path, force: bool) -> Result<Summary, BuildE
                         row.id
                     )));
                 }
-                seen.insert(row.content_hash.clone(), row.id.clone());
-                counts.add(&row);
-                summary.frames += row.frames as u64;
-                summary.hours += row.frames as f64 / row.fps / 3600.0;
-                kept.push(row);
             }
-            summary.clips += kept.len();
             let name = format!("motions-{:05}.parquet", written.len());
             shards::write_motions(&out.join(&name), &kept)?;
             written.push(name);
@@ -104,7 +89,7 @@ pub fn join(data: &[PathBuf], out: &Path, force: bool) -> Result<Summary, BuildE
             unique(|m| m.source.clone()).join("+"),
             pipeline,
             written,
-            counts,
+            dedupe.counts,
         )
     };
     write_json(&out.join("manifest.json"), &manifest)?;

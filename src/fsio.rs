@@ -188,16 +188,8 @@ impl Output {
             ));
         }
         check_parent(path)?;
-        if let Ok(meta) = std::fs::symlink_metadata(path) {
-            if !meta.is_file() {
-                return Err(refused(
-                    path,
-                    format!("{} is there; uvu writes only regular files", kind(&meta)),
-                ));
-            }
-            if !force {
-                return Err(refused(path, "exists; give --force to replace it"));
-            }
+        if regular_or_absent(path)? && !force {
+            return Err(refused(path, "exists; give --force to replace it"));
         }
         Ok(Output::File(path.to_path_buf()))
     }
@@ -229,14 +221,7 @@ impl Output {
 /// Writes `bytes` to `path` through a temporary file in its folder and a rename, refusing
 /// a target that is not a regular file.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), FileError> {
-    if let Ok(meta) = std::fs::symlink_metadata(path)
-        && !meta.is_file()
-    {
-        return Err(refused(
-            path,
-            format!("{} is there; uvu writes only regular files", kind(&meta)),
-        ));
-    }
+    regular_or_absent(path)?;
     let name = path
         .file_name()
         .map_or("out".into(), |n| n.to_string_lossy());
@@ -247,6 +232,19 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), FileError> {
         let _ = std::fs::remove_file(&tmp);
     }
     renamed
+}
+
+/// Whether a regular file is at `path` (not following a symlink); anything else there
+/// (a symlink, FIFO, device or folder) is refused.
+fn regular_or_absent(path: &Path) -> Result<bool, FileError> {
+    match std::fs::symlink_metadata(path) {
+        Ok(meta) if meta.is_file() => Ok(true),
+        Ok(meta) => Err(refused(
+            path,
+            format!("{} is there; uvu writes only regular files", kind(&meta)),
+        )),
+        Err(_) => Ok(false),
+    }
 }
 
 fn check_parent(path: &Path) -> Result<(), FileError> {

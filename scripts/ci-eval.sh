@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # The metric regression (issue 7): rebuild the bundled evaluation set (samples/) and, where
-# ../shared/data is present, the dev corpus' test split; evaluate the shipped tokenizers
-# with the shipped evaluator; `uvu eval --check` each against its committed metrics/ file
-# (2% relative tolerance, each metric in its own direction). UPDATE=1 rewrites metrics/
-# instead (after retraining a shipped model).
+# ../shared/data is present, the dev corpus' test split with the transfer benchmark (one
+# topology variant of every clip); evaluate the shipped tokenizers with the shipped
+# evaluator; `uvu eval --check` each against its committed metrics/ file (2% relative
+# tolerance, each metric in its own direction, per subset, seen/unseen, source and the
+# transfer figures). UPDATE=1 rewrites metrics/ instead (after retraining a shipped model).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 uvu=./target/debug/uvu
@@ -25,7 +26,8 @@ $uvu build --source bvh --input samples --pipeline pipelines/samples.toml --out 
 check samples --data "$out/samples" --split all
 if [ -d ../shared/data ]; then
     $uvu build --source bvh --input ../shared/data --pipeline pipelines/dev.toml --out "$out/dev" --json >/dev/null
-    check dev-test --data "$out/dev" --split test
+    $uvu augment --data "$out/dev" --out "$out/dev-topology" --topology 1 --json >/dev/null
+    check dev-test --data "$out/dev" --split test --transfer "$out/dev-topology"
 else
     echo "SKIPPED: the dev test split regression needs ../shared/data"
 fi

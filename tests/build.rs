@@ -113,6 +113,7 @@ fn dummy_row(s: &shards::SkeletonRow) -> shards::MotionRow {
     shards::MotionRow {
         id: String::new(),
         source: String::new(),
+        corpus: None,
         subset: String::new(),
         species: String::new(),
         split: String::new(),
@@ -302,4 +303,44 @@ fn a_killed_build_resumes_to_the_same_shards() {
     let summary = build_into(killed.path(), None, 8);
     assert!(summary.resumed_inputs > 0 || summary.inputs > 0);
     assert_eq!(dataset_bytes(clean.path()), dataset_bytes(killed.path()));
+}
+
+#[test]
+fn the_subset_rule_gives_every_labelled_skeleton_its_label() {
+    let Some((dir, _)) = dev_build() else { return };
+    // fairmotion's test skeletons (a sine wave on a toy chain) have no head and feet.
+    let toys: BTreeSet<String> = common::motions(dir.path())
+        .into_iter()
+        .filter(|r| r.raw_path.contains("fairmotion/tests/data/sinusoidal"))
+        .map(|r| r.skeleton)
+        .collect();
+    let skeletons = common::skeletons(dir.path());
+    let (mut wrong, mut unknown) = (Vec::new(), Vec::new());
+    for s in skeletons.values() {
+        let (parents, offsets) = s.geometry();
+        let got = uvu::dataset::infer_subset(&s.canonical_names, &parents, &offsets);
+        let want = if toys.contains(&s.skeleton) {
+            "other"
+        } else {
+            s.subset.as_str()
+        };
+        let line = format!("{} ({:?}): {got:?}, labelled {want}", s.skeleton, s.names);
+        match got {
+            Some((subset, _)) if subset != want => wrong.push(line),
+            None if want != "other" => unknown.push(line),
+            _ => {}
+        }
+    }
+    let n = skeletons.len();
+    assert!(
+        wrong.is_empty(),
+        "{} of {n} given another subset: {wrong:#?}",
+        wrong.len()
+    );
+    // Partial rigs (OpenCollar's arm-only poses, a hips-and-legs skeleton) stay `other`.
+    assert!(
+        unknown.len() <= n / 8,
+        "{} of {n} left other: {unknown:#?}",
+        unknown.len()
+    );
 }

@@ -324,7 +324,7 @@ fn eval_writes_metrics_json_and_check_catches_a_regression() {
     let metrics = dir.path().join("metrics.json");
     let out = eval_both(&ds, &metrics, "2");
     let table = String::from_utf8(out.stdout).unwrap();
-    assert!(table.starts_with("| model |"), "{table}");
+    assert!(table.starts_with("| subset | model |"), "{table}");
     assert!(table.contains("| nec-rvq6 |") && table.contains("| zeropad-rvq6 |"));
     let m = json_of(&metrics);
     let models = m["models"].as_array().unwrap();
@@ -576,4 +576,129 @@ fn build_maps_what_the_rules_cannot_by_the_nearest_phrase() {
     let skeletons = common::skeletons(&ds);
     let names = &skeletons.values().next().unwrap().canonical_names;
     assert!(names.iter().any(|n| n == "LeftFinger") && names.iter().any(|n| n == "RightArmor"));
+}
+
+/// Copies the shipped zero-pad baseline with its model.json changed by `edit`.
+fn zeropad_copy(dir: &Path, edit: impl Fn(&mut Value)) -> PathBuf {
+    let out = dir.join("zeropad");
+    std::fs::create_dir_all(&out).unwrap();
+    for f in ["encoder.onnx", "decoder.onnx"] {
+        std::fs::copy(model("zeropad-rvq6").join(f), out.join(f)).unwrap();
+    }
+    let mut meta = json_of(&model("zeropad-rvq6").join("model.json"));
+    edit(&mut meta);
+    std::fs::write(out.join("model.json"), meta.to_string()).unwrap();
+    out
+}
+
+#[test]
+fn eval_splits_seen_and_unseen_and_sources_and_a_refused_clip_blanks_nothing() {
+    // Two corpora: two CMU humans (31 and 43 joints) and the Labrador, held out whole.
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("in");
+    for (folder, file) in [
+        ("cmu", WALK),
+        ("cmu", "cmu_07_12_brisk_walk.bvh"),
+        ("labrador", DOG),
+    ] {
+        std::fs::create_dir_all(input.join(folder)).unwrap();
+        std::fs::copy(sample(file), input.join(folder).join(file)).unwrap();
+    }
+    let pipeline = dir.path().join("two.toml");
+    std::fs::write(
+        &pipeline,
+        "[split]\ntest = 0.0\nholdout_sources = [\"labrador\"]\n\
+         [[labels]]\nprefix = \"cmu/\"\nsubset = \"human\"\nspecies = \"human\"\ncorpus = \"cmu\"\n\
+         [[labels]]\nprefix = \"labrador/\"\nsubset = \"quadruped\"\nspecies = \"dog\"\n\
+         corpus = \"labrador\"\n",
+    )
+    .unwrap();
+    let ds = dir.path().join("ds");
+    let args = [
+        "build",
+        "--source",
+        "bvh",
+        "--input",
+        s(&input),
+        "--pipeline",
+        s(&pipeline),
+    ];
+    uvu(&[&args[..], &["--out", s(&ds)]].concat());
+    let rows = uvu::dataset::shards::read_motions(&ds.join("motions-00000.parquet")).unwrap();
+    for r in &rows {
+        let held = r.corpus.as_deref() == Some("labrador");
+        assert_eq!(r.split, if held { "test" } else { "train" }, "{}", r.id);
+    }
+    let walk = rows.iter().find(|r| r.raw_path.ends_with(WALK)).unwrap();
+    let walks = rows.iter().filter(|r| r.skeleton == walk.skeleton).count();
+    let humans = rows.iter().filter(|r| r.subset == "human").count();
+    assert!(humans > walks, "both CMU skeletons are in the human subset");
+    // The baseline, told it trained on the walk's skeleton only and that its layout holds
+    // 35 joints: it refuses the 43-joint clips and the dog.
+    let zeropad = zeropad_copy(dir.path(), |m| {
+        m["max_joints"] = 35.into();
+        m["train_skeletons"] = serde_json::json!([walk.skeleton]);
+    });
+    let metrics = dir.path().join("metrics.json");
+    let out = uvu(&[
+        "eval",
+        "--data",
+        s(&ds),
+        "--split",
+        "all",
+        "--model",
+        s(&model("nec-rvq6")),
+        "--model",
+        s(&zeropad),
+        "-o",
+        s(&metrics),
+        "--repeats",
+        "1",
+    ]);
+    let table = String::from_utf8(out.stdout).unwrap();
+    assert!(table.starts_with("| subset | model | clips |"), "{table}");
+    assert!(
+        table.contains(&format!("| human | zeropad-rvq6 | {walks}/{humans} |")),
+        "{table}"
+    );
+    let m = json_of(&metrics);
+    let zp = &m["models"][1];
+    let human = &zp["subsets"]["human"];
+    assert_eq!(
+        human["coverage"],
+        serde_json::json!({"clips": walks, "of": humans})
+    );
+    let refused = human["refused"].as_array().unwrap();
+    assert_eq!(refused.len(), humans - walks);
+    assert!(
+        refused[0]["reason"]
+            .as_str()
+            .unwrap()
+            .contains("larger than its zero-pad layout")
+    );
+    for k in [
+        "mpjpe",
+        "mpjpe_per_clip",
+        "mpjpe_w64",
+        "mpjpe_nt",
+        "geodist_deg",
+    ] {
+        assert!(human[k].as_f64().unwrap() > 0.0, "{k}: {human}");
+    }
+    assert_eq!(zp["subsets"]["human/seen"]["coverage"]["clips"], walks);
+    let unseen = &zp["subsets"]["human/unseen"];
+    assert!(unseen["mpjpe"].is_null() && unseen["note"].as_str().unwrap().contains("no clip"));
+    assert!(zp["subsets"]["quadruped"]["mpjpe"].is_null());
+    assert_eq!(zp["sources"]["bvh/cmu"]["coverage"]["of"], humans);
+    assert_eq!(zp["sources"]["bvh/labrador"]["coverage"]["clips"], 0);
+    // NEC takes every clip; its per-clip and windowed MPJPE are there beside the pooled one.
+    let nec = &m["models"][0];
+    for (group, entry) in nec["subsets"].as_object().unwrap() {
+        assert_eq!(
+            entry["coverage"]["clips"], entry["coverage"]["of"],
+            "{group}"
+        );
+        assert!(entry["mpjpe_w64"].as_f64().is_some() && entry["mpjpe_per_clip"].is_f64());
+    }
+    assert!(nec["sources"]["bvh/labrador"]["mpjpe"].as_f64().is_some());
 }

@@ -120,6 +120,14 @@ pub struct Split {
     /// Share of files in val.
     #[serde(default)]
     pub val: f64,
+    /// Corpora (the labels' `corpus`) whose clips all go to test: unseen sources.
+    #[serde(default)]
+    pub holdout_sources: Vec<String>,
+    /// Share of skeletons whose clips all go to test (a seeded hash of each skeleton hash,
+    /// so about this share of every species' skeletons, decided per skeleton alone):
+    /// unseen skeletons. `test` and `val` split the rest by file.
+    #[serde(default)]
+    pub holdout_skeletons: f64,
 }
 
 impl Default for Split {
@@ -129,11 +137,13 @@ impl Default for Split {
             seed: 0,
             test: default_test(),
             val: 0.0,
+            holdout_sources: Vec::new(),
+            holdout_skeletons: 0.0,
         }
     }
 }
 
-/// Subset and species of the files under a path prefix.
+/// Subset, species and corpus of the files under a path prefix.
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Label {
@@ -141,6 +151,23 @@ pub struct Label {
     pub prefix: String,
     pub subset: String,
     pub species: String,
+    /// The corpus the files come from (e.g. `bandai`): the motions' `corpus` column, what
+    /// `uvu eval` reports per source and `split.holdout_sources` names.
+    #[serde(default)]
+    pub corpus: Option<String>,
+}
+
+impl Default for Label {
+    /// A file no label covers: subset `other` (which the build then infers from the
+    /// skeleton where it can), species `unknown`.
+    fn default() -> Self {
+        Label {
+            prefix: String::new(),
+            subset: "other".into(),
+            species: "unknown".into(),
+            corpus: None,
+        }
+    }
 }
 
 fn default_passes() -> Vec<String> {
@@ -292,19 +319,28 @@ impl Pipeline {
         if !(0.0..=1.0).contains(&shares) {
             return Err("split.test + split.val must be within 0..1".into());
         }
+        if !(0.0..=1.0).contains(&self.split.holdout_skeletons) {
+            return Err("split.holdout_skeletons must be within 0..1".into());
+        }
+        for c in &self.split.holdout_sources {
+            if !self.labels.iter().any(|l| l.corpus.as_ref() == Some(c)) {
+                return Err(format!(
+                    "split.holdout_sources names {c:?}, which no label's corpus is"
+                ));
+            }
+        }
         Ok(())
     }
 
     /// The label of a file by its path relative to `--input` (`/`-separated).
     #[must_use]
-    pub fn label(&self, raw_path: &str) -> (String, String) {
+    pub fn label(&self, raw_path: &str) -> Label {
         self.labels
             .iter()
             .filter(|l| raw_path.starts_with(&l.prefix))
             .max_by_key(|l| l.prefix.len())
-            .map_or(("other".into(), "unknown".into()), |l| {
-                (l.subset.clone(), l.species.clone())
-            })
+            .cloned()
+            .unwrap_or_default()
     }
 }
 

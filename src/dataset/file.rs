@@ -6,7 +6,7 @@ use glam::DVec3;
 use sha2::{Digest, Sha256};
 
 use super::captions::Captions;
-use crate::clean::config::{Pipeline, hex};
+use crate::clean::config::{Label, Pipeline, hex};
 use crate::clean::{self, Clip, window};
 use crate::dataset::shards::{MotionRow, RejectRow, SkeletonRow};
 use crate::features::theta_from_rotations;
@@ -57,15 +57,17 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
     hex(&Sha256::digest(bytes))
 }
 
-/// Subset and species of a file: the pipeline's labels; for `truebones`, the species is
-/// the first folder of the path (its subset still comes from the labels).
+/// The label of a file: the pipeline's; for `truebones`, the species is the first folder
+/// of the path (its subset still comes from the labels).
 #[must_use]
-pub fn labels_of(rel: &str, source: &str, pipeline: &Pipeline) -> (String, String) {
-    let (subset, species) = pipeline.label(rel);
-    match rel.split_once('/') {
-        Some((folder, _)) if source == "truebones" => (subset, folder.to_string()),
-        _ => (subset, species),
+pub fn labels_of(rel: &str, source: &str, pipeline: &Pipeline) -> Label {
+    let mut label = pipeline.label(rel);
+    if let Some((folder, _)) = rel.split_once('/')
+        && source == "truebones"
+    {
+        label.species = folder.to_string();
     }
+    label
 }
 
 /// Reads, cleans and cuts one file (`rel`, relative to `input`): every take of it (FBX
@@ -98,8 +100,8 @@ pub fn process_file(
             return result;
         }
     };
-    let (subset, species) = labels_of(rel, source, pipeline);
-    let split = split_of(rel, &subset, &species, pipeline);
+    let label = labels_of(rel, source, pipeline);
+    let split = split_of(rel, &label.subset, &label.species, pipeline);
     let stem = rel.rsplit_once('.').map_or(rel, |(s, _)| s);
     let caption: Vec<String> = captions.caption(rel).into_iter().collect();
     for take in takes {
@@ -116,8 +118,7 @@ pub fn process_file(
             source,
             rel,
             name: &name,
-            subset: &subset,
-            species: &species,
+            label: &label,
             split: &split,
             reason_prefix: &reason_prefix,
             texts: &|_, _| caption.clone(),
@@ -134,8 +135,9 @@ pub struct ClipMeta<'a> {
     pub rel: &'a str,
     /// RELPATH of the ids: the raw path without extension, or HumanML3D's clip name.
     pub name: &'a str,
-    pub subset: &'a str,
-    pub species: &'a str,
+    /// Subset, species and corpus.
+    pub label: &'a Label,
+    /// The file's split (held-out skeletons and corpora go to test instead).
     pub split: &'a str,
     /// Put before a reject's reason (e.g. `000123: `) where an input holds several clips.
     pub reason_prefix: &'a str,
@@ -146,7 +148,19 @@ pub struct ClipMeta<'a> {
 /// Cuts a cleaned clip into windows and adds their rows, its skeleton and its unmapped
 /// names to `result` (or its reject when it is too short).
 pub fn add_windows(clip: &Clip, meta: &ClipMeta, pipeline: &Pipeline, result: &mut FileResult) {
-    let skeleton = skeleton_row(clip, meta.subset, meta.species);
+    let label = meta.label;
+    let (subset, species) = match label.subset.as_str() {
+        "other" => infer_subset(&clip.canonical, &clip.parents, &clip.offsets)
+            .unwrap_or(("other", &label.species)),
+        subset => (subset, label.species.as_str()),
+    };
+    let skeleton = skeleton_row(clip, subset, species);
+    let corpus = label.corpus.as_deref();
+    let split = if held_out(corpus, &skeleton.skeleton, pipeline) {
+        "test"
+    } else {
+        meta.split
+    };
     result
         .unmapped
         .extend(clip.unmapped.iter().map(|&j| clip.names[j].clone()));
@@ -172,9 +186,10 @@ pub fn add_windows(clip: &Clip, meta: &ClipMeta, pipeline: &Pipeline, result: &m
                 result.motions.push(MotionRow {
                     id: format!("{}/{}#{w}", meta.source, meta.name),
                     source: meta.source.to_string(),
-                    subset: meta.subset.to_string(),
-                    species: meta.species.to_string(),
-                    split: meta.split.to_string(),
+                    corpus: corpus.map(str::to_string),
+                    subset: subset.to_string(),
+                    species: species.to_string(),
+                    split: split.to_string(),
                     skeleton: skeleton.skeleton.clone(),
                     fps: c.fps(),
                     frames: c.frames as i64,
@@ -259,16 +274,61 @@ pub fn skeleton_row(clip: &Clip, subset: &str, species: &str) -> SkeletonRow {
     }
 }
 
+/// The subset (and species, where it follows) of a cleaned skeleton that no label names,
+/// from its canonical joint names and rest pose: a `Head` (or a `Neck`), `LeftFoot` and
+/// `RightFoot` (and a `Hips` or the root) are needed; with a joint named `Tail...`, or with the angle
+/// between hips-to-head and hips-to-feet (the feet's mean) under 135 degrees, it is a
+/// `quadruped` (a head ahead of the body), else (the head on the far side of the hips
+/// from the feet) a `human`. None where the names are missing: the subset stays `other`.
+#[must_use]
+pub fn infer_subset(
+    canonical: &[String],
+    parents: &[Option<usize>],
+    offsets: &[DVec3],
+) -> Option<(&'static str, &'static str)> {
+    let find = |name: &str| canonical.iter().position(|n| n == name);
+    let head = find("Head").or_else(|| find("Neck"))?;
+    let (left, right) = (find("LeftFoot")?, find("RightFoot")?);
+    let hips = find("Hips").unwrap_or(0);
+    let mut rest = vec![DVec3::ZERO; parents.len()];
+    for (j, p) in parents.iter().enumerate() {
+        if let Some(p) = *p {
+            rest[j] = rest[p] + offsets[j];
+        }
+    }
+    let up = rest[head] - rest[hips];
+    let down = (rest[left] + rest[right]) / 2.0 - rest[hips];
+    let angle = up.angle_between(down).to_degrees();
+    let tail = canonical.iter().any(|n| n.starts_with("Tail"));
+    if tail || angle < 135.0 {
+        Some(("quadruped", "unknown"))
+    } else {
+        Some(("human", "human"))
+    }
+}
+
+/// Whether a skeleton's clips are held out (all in test): its corpus is one of the
+/// split's `holdout_sources`, or its seeded hash falls in the `holdout_skeletons` share.
+#[must_use]
+pub fn held_out(corpus: Option<&str>, skeleton: &str, pipeline: &Pipeline) -> bool {
+    let s = &pipeline.split;
+    corpus.is_some_and(|c| s.holdout_sources.iter().any(|h| h == c))
+        || unit(s.seed, &format!("skeleton:{skeleton}")) < s.holdout_skeletons
+}
+
+/// A seeded hash of `key` in [0, 1).
+fn unit(seed: u64, key: &str) -> f64 {
+    let d = Sha256::digest(format!("{seed}:{key}").as_bytes());
+    u64::from_le_bytes(d[..8].try_into().expect("8 bytes")) as f64 / 2f64.powi(64)
+}
+
 /// The split of a file: a seeded hash of its path (so windows never straddle splits); under
 /// the `species` rule, one species of every subset (the lowest seeded hash among the
 /// pipeline's labels) goes to test whole.
 #[must_use]
 pub fn split_of(rel: &str, subset: &str, species: &str, pipeline: &Pipeline) -> String {
     let s = &pipeline.split;
-    let unit = |key: &str| {
-        let d = Sha256::digest(format!("{}:{key}", s.seed).as_bytes());
-        u64::from_le_bytes(d[..8].try_into().expect("8 bytes")) as f64 / 2f64.powi(64)
-    };
+    let unit = |key: &str| unit(s.seed, key);
     if s.rule == "species" {
         let test_species = pipeline
             .labels
@@ -293,7 +353,7 @@ pub fn split_of(rel: &str, subset: &str, species: &str, pipeline: &Pipeline) -> 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::clean::config::{Label, LoadedPipeline};
+    use crate::clean::config::LoadedPipeline;
 
     #[test]
     fn hash_splits_are_about_85_15_and_stable() {
@@ -304,6 +364,28 @@ mod tests {
         let test = splits.iter().filter(|s| *s == "test").count();
         assert!((240..360).contains(&test), "{test} of 2000 in test");
         assert_eq!(split_of("dir/file7.bvh", "human", "human", &p), splits[7]);
+    }
+
+    #[test]
+    fn held_out_sources_and_a_share_of_skeletons_go_to_test() {
+        let mut p = LoadedPipeline::builtin().pipeline;
+        p.split.holdout_sources = vec!["zoo".into()];
+        p.split.holdout_skeletons = 0.3;
+        let skeleton = |i: usize| format!("{i:016x}");
+        assert!((0..100).all(|i| held_out(Some("zoo"), &skeleton(i), &p)));
+        let held = (0..2000)
+            .filter(|&i| held_out(Some("farm"), &skeleton(i), &p))
+            .count();
+        assert!(
+            (500..700).contains(&held),
+            "{held} of 2000 skeletons held out"
+        );
+        assert_eq!(
+            held_out(None, &skeleton(7), &p),
+            held_out(Some("x"), &skeleton(7), &p)
+        );
+        p.split.holdout_skeletons = 0.0;
+        assert!((0..100).all(|i| !held_out(Some("farm"), &skeleton(i), &p)));
     }
 
     #[test]
@@ -321,6 +403,7 @@ mod tests {
                 }
                 .into(),
                 species: (*s).into(),
+                corpus: None,
             })
             .collect();
         for subset in ["quadruped", "flying"] {

@@ -214,14 +214,13 @@ fn add_row(
         result.reject(rel, stage, format!("{prefix}{}", why.0));
         return;
     }
-    let (subset, species) = pipeline.label(rel);
+    let label = pipeline.label(rel);
     let texts = |s: usize, n: usize| h3d::window_texts(&captions, clip.frames, s, n);
     let meta = ClipMeta {
         source: "humanml3d",
         rel,
         name: &row.name,
-        subset: &subset,
-        species: &species,
+        label: &label,
         split,
         reason_prefix: &prefix,
         texts: &texts,

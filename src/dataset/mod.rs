@@ -7,6 +7,7 @@ pub mod augment;
 pub mod build;
 pub mod captions;
 mod file;
+pub use file::infer_subset;
 pub mod humanml3d;
 pub mod join;
 pub mod manifest;

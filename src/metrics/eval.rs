@@ -20,7 +20,8 @@ use glam::DVec3;
 use serde_json::Value;
 
 use super::report::{
-    Ci95, GroundTruth, ModelMetrics, SubsetMetrics, Timing, TransferCi95, TransferMetrics,
+    Ci95, Coverage, GroundTruth, ModelMetrics, Refused, SubsetMetrics, Timing, TransferCi95,
+    TransferMetrics,
 };
 use crate::dataset::build::BuildError;
 use crate::dataset::motion_shards;
@@ -53,6 +54,8 @@ pub enum EvalError {
 pub struct EvalClip {
     pub id: String,
     pub subset: String,
+    /// `SOURCE` or `SOURCE/CORPUS` (the `source` and `corpus` columns).
+    pub source: String,
     /// Index into [`EvalSet::skeletons`].
     pub skeleton: usize,
     pub theta: Theta,
@@ -100,6 +103,10 @@ impl EvalSet {
                         values: row.theta,
                         start_position: DVec3::from_array(row.start_position),
                     },
+                    source: match row.corpus {
+                        Some(c) => format!("{}/{c}", row.source),
+                        None => row.source,
+                    },
                     id: row.id,
                     subset: row.subset,
                     skeleton,
@@ -142,10 +149,35 @@ impl EvalSet {
 
     /// Each subset's name and clip indices, by name.
     #[must_use]
-    pub fn subsets(&self) -> BTreeMap<&str, Vec<usize>> {
-        let mut out: BTreeMap<&str, Vec<usize>> = BTreeMap::new();
+    pub fn subsets(&self) -> BTreeMap<String, Vec<usize>> {
+        self.group_by(|c| c.subset.clone())
+    }
+
+    /// Clip indices grouped by `key`, by key.
+    fn group_by(&self, key: impl Fn(&EvalClip) -> String) -> BTreeMap<String, Vec<usize>> {
+        let mut out: BTreeMap<String, Vec<usize>> = BTreeMap::new();
         for (i, c) in self.clips.iter().enumerate() {
-            out.entry(c.subset.as_str()).or_default().push(i);
+            out.entry(key(c)).or_default().push(i);
+        }
+        out
+    }
+
+    /// The subsets, and where `seen` lists skeleton hashes, each subset's clips on those
+    /// skeletons (`SUBSET/seen`) and on the others (`SUBSET/unseen`).
+    #[must_use]
+    pub fn subsets_seen(&self, seen: Option<&[String]>) -> BTreeMap<String, Vec<usize>> {
+        let mut out = self.subsets();
+        if let Some(seen) = seen {
+            let seen: std::collections::HashSet<&str> = seen.iter().map(String::as_str).collect();
+            out.extend(self.group_by(|c| {
+                let hash = self.skeletons[c.skeleton].skeleton.as_str();
+                let which = if seen.contains(hash) {
+                    "seen"
+                } else {
+                    "unseen"
+                };
+                format!("{}/{which}", c.subset)
+            }));
         }
         out
     }
@@ -337,43 +369,67 @@ pub fn model_metrics(
         }
         None => None,
     };
-    let mut subsets = BTreeMap::new();
-    for (subset, members) in set.subsets() {
-        let frames: usize = members.iter().map(|&i| set.clips[i].theta.frames).sum();
+    let refused = |i: usize| {
+        let joints = set.skeletons[set.clips[i].skeleton].parents.len();
+        let why = model.check_joints(joints).err();
+        why.unwrap_or_else(|| "the model gave no reconstruction".into())
+    };
+    let entry = |members: &[usize]| {
+        let (taken, left): (Vec<usize>, Vec<usize>) =
+            members.iter().partition(|&&i| recon[i].is_some());
         let mut entry = SubsetMetrics {
-            clips: members.len(),
-            frames: Some(frames),
+            clips: taken.len(),
+            frames: Some(taken.iter().map(|&i| set.clips[i].theta.frames).sum()),
+            coverage: Some(Coverage {
+                clips: taken.len(),
+                of: members.len(),
+            }),
+            refused: left
+                .iter()
+                .map(|&i| Refused {
+                    id: set.clips[i].id.clone(),
+                    reason: refused(i),
+                })
+                .collect(),
             ..SubsetMetrics::default()
         };
-        if let Some(&bad) = members.iter().find(|&&i| recon[i].is_none()) {
-            let s = &set.skeletons[set.clips[bad].skeleton];
-            let why = model
-                .check_joints(s.parents.len())
-                .err()
-                .unwrap_or_default();
-            null_metrics(&mut entry, &format!("cannot take this subset: {why}"));
-        } else {
-            let errors: Vec<MotionErrors> = members
-                .iter()
-                .map(|&i| {
-                    let c = &set.clips[i];
-                    let s = &set.skeletons[c.skeleton];
-                    let (parents, offsets) = s.geometry();
-                    metrics::motion_errors(&parents, &offsets, &c.theta, recon[i].as_ref().unwrap())
-                })
-                .collect();
-            motion_entry(&mut entry, &errors);
-            match (space.as_ref(), generated.as_ref()) {
-                (Some(s), Some(g)) => embedding_entry(&mut entry, &members, s, g, opts),
-                _ => text_null(&mut entry, "no evaluator"),
-            }
+        if taken.is_empty() {
+            let why = entry.refused[0].reason.clone();
+            null_metrics(&mut entry, &format!("took no clip of this subset: {why}"));
+            return entry;
         }
-        subsets.insert(subset.to_string(), entry);
-    }
+        let errors: Vec<MotionErrors> = taken
+            .iter()
+            .map(|&i| {
+                let c = &set.clips[i];
+                let (parents, offsets) = set.skeletons[c.skeleton].geometry();
+                let pred = recon[i].as_ref().expect("taken");
+                metrics::motion_errors(&parents, &offsets, &c.theta, pred)
+            })
+            .collect();
+        motion_entry(&mut entry, &errors);
+        match (space.as_ref(), generated.as_ref()) {
+            (Some(s), Some(g)) => embedding_entry(&mut entry, &taken, s, g, opts),
+            _ => text_null(&mut entry, "no evaluator"),
+        }
+        entry
+    };
+    let seen = model.info.train_skeletons.as_deref();
+    let subsets = set
+        .subsets_seen(seen)
+        .into_iter()
+        .map(|(k, members)| (k, entry(&members)))
+        .collect();
+    let sources = set
+        .group_by(|c| c.source.clone())
+        .into_iter()
+        .map(|(k, members)| (k, entry(&members)))
+        .collect();
     Ok(ModelMetrics {
         id: model.info.name.clone(),
         variant: model.info.variant.clone(),
         subsets,
+        sources,
         timing: Some(Timing {
             frames,
             encode_decode_seconds: seconds,
@@ -399,13 +455,14 @@ pub fn ground_truth_metrics(
             ..SubsetMetrics::default()
         };
         embedding_entry(&mut entry, &members, space, &space.real, opts);
-        subsets.insert(subset.to_string(), entry);
+        subsets.insert(subset, entry);
     }
     GroundTruth { subsets }
 }
 
 fn null_metrics(entry: &mut SubsetMetrics, note: &str) {
     (entry.mpjpe, entry.mpjpe_nt, entry.geodist_deg) = (None, None, None);
+    (entry.mpjpe_per_clip, entry.mpjpe_w64) = (None, None);
     entry.ci95 = Ci95::default();
     entry.repeats = 0;
     text_null(entry, note);
@@ -429,8 +486,16 @@ fn motion_entry(entry: &mut SubsetMetrics, errors: &[MotionErrors]) {
         let v: Vec<f64> = errors.iter().map(f).collect();
         mean_ci95(&v).1
     };
-    let metric: [Metric; 3] = [|e| e.mpjpe, |e| e.mpjpe_nt, |e| e.geodist_deg];
-    let [mpjpe, mpjpe_nt, geodist] = metric.map(|f| (Some(weighted(f)), Some(half(f))));
+    let metric: [Metric; 4] = [
+        |e| e.mpjpe,
+        |e| e.mpjpe_nt,
+        |e| e.geodist_deg,
+        |e| e.mpjpe_w64,
+    ];
+    let [mpjpe, mpjpe_nt, geodist, w64] = metric.map(|f| (Some(weighted(f)), Some(half(f))));
+    let per_clip: Vec<f64> = errors.iter().map(|e| e.mpjpe).collect();
+    entry.mpjpe_per_clip = Some(mean_ci95(&per_clip).0);
+    (entry.mpjpe_w64, entry.ci95.mpjpe_w64) = w64;
     (entry.mpjpe, entry.ci95.mpjpe) = mpjpe;
     (entry.mpjpe_nt, entry.ci95.mpjpe_nt) = mpjpe_nt;
     (entry.geodist_deg, entry.ci95.geodist_deg) = geodist;

@@ -19,9 +19,16 @@ pub struct MotionErrors {
     /// Mean geodesic angle between the rotations (root: global orientation; others: local),
     /// in degrees.
     pub geodist_deg: f64,
+    /// MPJPE over [`WINDOW`]-frame windows (frames 0-63, 64-127, ...; the last may be
+    /// shorter), the prediction's root restarting where the truth's is at each window's
+    /// first frame: the error without the drift of integrating a whole clip.
+    pub mpjpe_w64: f64,
     /// Frames x joints the means are over.
     pub count: usize,
 }
+
+/// The window of [`MotionErrors::mpjpe_w64`], in frames.
+pub const WINDOW: usize = 64;
 
 /// Joint positions (`frames * joints`) of a Theta on a skeleton, the root starting at
 /// `start`, or kept at the origin when `translate` is false.
@@ -63,11 +70,29 @@ pub fn motion_errors(
         return MotionErrors::default();
     }
     let start = truth.start_position;
-    let mean_distance = |translate: bool| {
-        let a = positions(parents, offsets, truth, start, translate);
-        let b = positions(parents, offsets, pred, start, translate);
-        a.iter().zip(&b).map(|(x, y)| x.distance(*y)).sum::<f64>() / count as f64
+    let mean = |a: &[DVec3], b: &[DVec3]| {
+        a.iter().zip(b).map(|(x, y)| x.distance(*y)).sum::<f64>() / count as f64
     };
+    let at = |theta: &Theta, translate: bool| positions(parents, offsets, theta, start, translate);
+    let truth_at = at(truth, true);
+    let j = truth.joints;
+    let mut windowed = Vec::with_capacity(count);
+    for t0 in (0..truth.frames).step_by(WINDOW) {
+        let t1 = (t0 + WINDOW).min(truth.frames);
+        let window = Theta {
+            frames: t1 - t0,
+            joints: j,
+            values: pred.values[t0 * j * 9..t1 * j * 9].to_vec(),
+            start_position: truth_at[t0 * j],
+        };
+        windowed.extend(positions(
+            parents,
+            offsets,
+            &window,
+            window.start_position,
+            true,
+        ));
+    }
     let rotations = |t: &Theta| -> Vec<DQuat> { rotations_from_theta(t).0 };
     let geodist = rotations(truth)
         .iter()
@@ -76,9 +101,10 @@ pub fn motion_errors(
         .sum::<f64>()
         / count as f64;
     MotionErrors {
-        mpjpe: mean_distance(true),
-        mpjpe_nt: mean_distance(false),
+        mpjpe: mean(&truth_at, &at(pred, true)),
+        mpjpe_nt: mean(&at(truth, false), &at(pred, false)),
         geodist_deg: geodist,
+        mpjpe_w64: mean(&truth_at, &windowed),
         count,
     }
 }
@@ -87,6 +113,26 @@ pub fn motion_errors(
 mod tests {
     use super::*;
     use crate::features::theta_from_rotations;
+
+    #[test]
+    fn windows_restart_the_root_where_the_truth_is() {
+        // The truth stands still; the prediction drifts 1 unit per frame along x, so its
+        // error grows with the frame's distance from where its root last restarted.
+        let frames = 2 * WINDOW;
+        let id = DQuat::IDENTITY;
+        let truth = chain(&vec![id; 2 * frames], &vec![DVec3::ZERO; frames]);
+        let drift: Vec<DVec3> = (0..frames).map(|t| t as f64 * DVec3::X).collect();
+        let pred = chain(&vec![id; 2 * frames], &drift);
+        let e = motion_errors(&[None, Some(0)], &[DVec3::ZERO, DVec3::Y], &truth, &pred);
+        let n = frames as f64;
+        assert!((e.mpjpe - (n - 1.0) / 2.0).abs() < 1e-9, "{}", e.mpjpe);
+        let w = WINDOW as f64;
+        assert!(
+            (e.mpjpe_w64 - (w - 1.0) / 2.0).abs() < 1e-9,
+            "{}",
+            e.mpjpe_w64
+        );
+    }
 
     /// A 2-joint chain (root + a bone of length 1 along y), `frames` frames.
     fn chain(rotations: &[DQuat], roots: &[DVec3]) -> Theta {
@@ -115,6 +161,8 @@ mod tests {
         );
         // One rotation of four off by 90 degrees.
         assert!((e.geodist_deg - 22.5).abs() < 1e-4, "{}", e.geodist_deg);
+        // One window: the same as MPJPE.
+        assert!((e.mpjpe_w64 - e.mpjpe).abs() < 1e-12);
         assert_eq!(e.count, 4);
         let same = motion_errors(&parents, &offsets, &truth, &truth);
         assert!(same.mpjpe < 1e-12 && same.mpjpe_nt < 1e-12 && same.geodist_deg < 1e-4);

@@ -35,7 +35,13 @@ pub struct ModelMetrics {
     pub id: String,
     #[serde(default)]
     pub variant: String,
+    /// Per subset (`human`, ...) and, by the model's `train_skeletons`, `SUBSET/seen` and
+    /// `SUBSET/unseen`.
     pub subsets: BTreeMap<String, SubsetMetrics>,
+    /// The same figures per source (`SOURCE` or `SOURCE/CORPUS`, the clips' `source` and
+    /// `corpus` columns).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub sources: BTreeMap<String, SubsetMetrics>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub timing: Option<Timing>,
     /// With `uvu eval --transfer`.
@@ -57,15 +63,28 @@ pub struct GroundTruth {
     pub subsets: BTreeMap<String, SubsetMetrics>,
 }
 
-/// The figures of one subset. Errors in diameter units (MPJPE, MPJPE-NT: the means over
-/// all frames and joints) and degrees (GeoDist).
+/// The figures of one subset, over the clips the model took (`coverage`). Errors in
+/// diameter units (MPJPE, MPJPE-NT: the means over all frames and joints of those clips)
+/// and degrees (GeoDist).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct SubsetMetrics {
     pub clips: usize,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub frames: Option<usize>,
+    /// The clips the model took, of all the subset's (tokenizers only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub coverage: Option<Coverage>,
+    /// The clips it could not take, and why.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub refused: Vec<Refused>,
     #[serde(default)]
     pub mpjpe: Option<f64>,
+    /// The mean of the clips' MPJPE (each clip weighs the same).
+    #[serde(default)]
+    pub mpjpe_per_clip: Option<f64>,
+    /// MPJPE on 64-frame windows, the prediction restarting where the truth is at each.
+    #[serde(default)]
+    pub mpjpe_w64: Option<f64>,
     #[serde(default)]
     pub mpjpe_nt: Option<f64>,
     #[serde(default)]
@@ -90,11 +109,27 @@ pub struct SubsetMetrics {
     pub note: Option<String>,
 }
 
+/// How many of a subset's clips a model took.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Coverage {
+    pub clips: usize,
+    pub of: usize,
+}
+
+/// A clip a model could not take.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Refused {
+    pub id: String,
+    pub reason: String,
+}
+
 /// The 95% half-widths of [`SubsetMetrics`]; absent where the metric is null.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Ci95 {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mpjpe: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mpjpe_w64: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mpjpe_nt: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -125,43 +160,67 @@ pub struct TransferCi95 {
     pub mpjpe_shared: Option<f64>,
 }
 
-/// The metrics as a table: one row per model (the ground truth first, where there is one),
-/// columns subset x {MPJPE, MPJPE-NT, GeoDist, R@1, R@3, FID}; `md` or `csv`.
+impl ModelMetrics {
+    /// Every group of clips with figures: the subsets by name, then the sources as
+    /// `source NAME`.
+    pub fn groups(&self) -> impl Iterator<Item = (String, &SubsetMetrics)> {
+        let subsets = self.subsets.iter().map(|(k, v)| (k.clone(), v));
+        subsets.chain(self.sources.iter().map(|(k, v)| (format!("source {k}"), v)))
+    }
+}
+
+/// The metrics as a table, `md` or `csv`: one row per group of clips (subset, then source)
+/// and model (the ground truth first, where there is one), with the clips each model took
+/// of the group's, MPJPE (pooled, per clip, on 64-frame windows), MPJPE-NT, GeoDist, R@1,
+/// R@3 and FID.
 #[must_use]
 pub fn table(metrics: &MetricsFile, format: &str) -> String {
-    let mut subsets: Vec<&String> = metrics
+    let mut groups: Vec<String> = metrics
         .models
         .iter()
-        .flat_map(|m| m.subsets.keys())
+        .flat_map(|m| m.groups().map(|g| g.0))
         .collect();
-    subsets.sort();
-    subsets.dedup();
-    let cols = ["MPJPE", "MPJPE-NT", "GeoDist", "R@1", "R@3", "FID"];
-    let mut header = vec!["model".to_string()];
-    for s in &subsets {
-        header.extend(cols.iter().map(|c| format!("{s} {c}")));
-    }
+    groups.sort_by_key(|g| (g.starts_with("source "), g.clone()));
+    groups.dedup();
+    let header: Vec<String> = [
+        "subset", "model", "clips", "MPJPE", "per clip", "w64", "MPJPE-NT", "GeoDist", "R@1",
+        "R@3", "FID",
+    ]
+    .map(String::from)
+    .to_vec();
     let num =
         |v: Option<f64>, digits: usize| v.map_or("-".to_string(), |x| format!("{x:.digits$}"));
-    let truth = metrics
-        .ground_truth
-        .as_ref()
-        .map(|t| ("ground truth", &t.subsets));
-    let models = metrics.models.iter().map(|m| (m.id.as_str(), &m.subsets));
     let mut lines = Vec::new();
-    for (id, entries) in truth.into_iter().chain(models) {
-        let mut row = vec![id.to_string()];
-        for s in &subsets {
-            let e = entries.get(*s).cloned().unwrap_or_default();
+    for g in &groups {
+        let truth = metrics
+            .ground_truth
+            .as_ref()
+            .and_then(|t| t.subsets.get(g))
+            .map(|e| ("ground truth", e));
+        let models = metrics.models.iter().filter_map(|m| {
+            m.groups()
+                .find(|(k, _)| k == g)
+                .map(|(_, e)| (m.id.as_str(), e))
+        });
+        for (id, e) in truth.into_iter().chain(models) {
             let r = |k: usize| e.r_precision.map(|r| r[k]);
-            row.push(num(e.mpjpe, 4));
-            row.push(num(e.mpjpe_nt, 4));
-            row.push(num(e.geodist_deg, 2));
-            row.push(num(r(0), 3));
-            row.push(num(r(2), 3));
-            row.push(num(e.fid, 3));
+            let clips = e
+                .coverage
+                .map_or(e.clips.to_string(), |c| format!("{}/{}", c.clips, c.of));
+            lines.push(vec![
+                g.clone(),
+                id.to_string(),
+                clips,
+                num(e.mpjpe, 4),
+                num(e.mpjpe_per_clip, 4),
+                num(e.mpjpe_w64, 4),
+                num(e.mpjpe_nt, 4),
+                num(e.geodist_deg, 2),
+                num(r(0), 3),
+                num(r(2), 3),
+                num(e.fid, 3),
+            ]);
         }
-        lines.push(row);
     }
     if format == "csv" {
         std::iter::once(header)
@@ -187,10 +246,13 @@ pub fn table(metrics: &MetricsFile, format: &str) -> String {
 type Gated = (String, Option<f64>, bool);
 
 /// The metrics `--check` gates, in their own direction: lower is better for the errors,
-/// FID and the matching score, higher for R-Precision; diversity is not gated.
+/// FID and the matching score, higher for R-Precision and the share of clips taken;
+/// diversity is not gated.
 fn gated(s: &SubsetMetrics) -> Vec<Gated> {
     let mut out: Vec<Gated> = [
         ("mpjpe", s.mpjpe),
+        ("mpjpe_per_clip", s.mpjpe_per_clip),
+        ("mpjpe_w64", s.mpjpe_w64),
         ("mpjpe_nt", s.mpjpe_nt),
         ("geodist_deg", s.geodist_deg),
         ("fid", s.fid),
@@ -203,6 +265,8 @@ fn gated(s: &SubsetMetrics) -> Vec<Gated> {
         let v = s.r_precision.map(|r| r[k]);
         out.push((format!("r_precision@{}", k + 1), v, false));
     }
+    let share = s.coverage.map(|c| c.clips as f64 / c.of.max(1) as f64);
+    out.push(("coverage".to_string(), share, false));
     out
 }
 
@@ -213,7 +277,7 @@ pub fn comparable(baseline: &MetricsFile, against: &MetricsFile) -> Result<(), S
     let metrics = baseline
         .models
         .iter()
-        .flat_map(|m| m.subsets.values())
+        .flat_map(|m| m.groups().map(|g| g.1))
         .flat_map(gated)
         .filter(|g| g.1.is_some())
         .count();
@@ -269,8 +333,33 @@ pub fn comparable(baseline: &MetricsFile, against: &MetricsFile) -> Result<(), S
     Ok(())
 }
 
+/// Every gated metric of a model, with its group: each subset's and source's, and the
+/// transfer benchmark's MPJPE on the shared joints (lower is better) and token-distance
+/// correlation (higher).
+fn every_gated(m: &ModelMetrics) -> Vec<(String, String, Option<f64>, bool)> {
+    let mut out: Vec<_> = m
+        .groups()
+        .flat_map(|(g, s)| {
+            gated(s)
+                .into_iter()
+                .map(move |(k, v, l)| (g.clone(), k, v, l))
+        })
+        .collect();
+    if let Some(t) = &m.transfer {
+        let group = "transfer".to_string();
+        out.push((group.clone(), "mpjpe_shared".into(), t.mpjpe_shared, true));
+        out.push((
+            group,
+            "distance_pearson_r".into(),
+            t.distance_pearson_r,
+            false,
+        ));
+    }
+    out
+}
+
 /// Every metric of `against` worse than `baseline`'s by more than `tolerance` (relative),
-/// in its own direction; a model, subset or metric of the baseline that `against` lacks
+/// in its own direction, in every subset and source; a model, subset or metric of the baseline that `against` lacks
 /// (or has null) counts as a regression too.
 #[must_use]
 pub fn check(baseline: &MetricsFile, against: &MetricsFile, tolerance: f64) -> Vec<String> {
@@ -281,23 +370,22 @@ pub fn check(baseline: &MetricsFile, against: &MetricsFile, tolerance: f64) -> V
             out.push(format!("{id}: missing"));
             continue;
         };
-        for (subset, bs) in &b.subsets {
-            let theirs = a.subsets.get(subset).map(gated);
-            for (k, (name, bv, lower)) in gated(bs).into_iter().enumerate() {
-                let Some(bx) = bv else { continue };
-                let Some(ax) = theirs.as_ref().and_then(|t| t[k].1) else {
-                    out.push(format!("{id} {subset} {name}: {bx} -> null"));
-                    continue;
-                };
-                let slack = tolerance * bx.abs();
-                let worse = if lower {
-                    ax > bx + slack
-                } else {
-                    ax < bx - slack
-                };
-                if worse {
-                    out.push(format!("{id} {subset} {name}: {bx} -> {ax}"));
-                }
+        let theirs = every_gated(a);
+        for (group, name, bv, lower) in every_gated(b) {
+            let Some(bx) = bv else { continue };
+            let found = theirs.iter().find(|t| (&t.0, &t.1) == (&group, &name));
+            let Some(ax) = found.and_then(|t| t.2) else {
+                out.push(format!("{id} {group} {name}: {bx} -> null"));
+                continue;
+            };
+            let slack = tolerance * bx.abs();
+            let worse = if lower {
+                ax > bx + slack
+            } else {
+                ax < bx - slack
+            };
+            if worse {
+                out.push(format!("{id} {group} {name}: {bx} -> {ax}"));
             }
         }
     }
@@ -332,6 +420,31 @@ mod tests {
         assert!(check(&base, &file(better), 0.02).is_empty());
         let gone = file(serde_json::json!({"models": []}));
         assert_eq!(check(&base, &gone, 0.02), ["m: missing"]);
+    }
+
+    #[test]
+    fn transfer_sources_and_coverage_are_gated_too() {
+        let v = serde_json::json!({"models": [{"id": "m", "subsets": {"h": {"clips": 2,
+            "coverage": {"clips": 2, "of": 2}}}, "sources": {"bvh/a": {"clips": 1,
+            "mpjpe_w64": 0.1}}, "transfer": {"pairs": 3, "skipped": 0, "mpjpe_shared": 0.2,
+            "ci95": {"mpjpe_shared": 0.01}, "distance_pearson_r": 0.9, "distance_pairs": 3}}]});
+        let base = file(v.clone());
+        assert!(check(&base, &base, 0.02).is_empty());
+        let mut worse = v;
+        let m = &mut worse["models"][0];
+        m["subsets"]["h"]["coverage"]["clips"] = 1.into();
+        m["sources"]["bvh/a"]["mpjpe_w64"] = 0.2.into();
+        m["transfer"]["mpjpe_shared"] = 0.3.into();
+        m["transfer"]["distance_pearson_r"] = serde_json::Value::Null;
+        assert_eq!(
+            check(&base, &file(worse), 0.02),
+            [
+                "m h coverage: 1 -> 0.5",
+                "m source bvh/a mpjpe_w64: 0.1 -> 0.2",
+                "m transfer mpjpe_shared: 0.2 -> 0.3",
+                "m transfer distance_pearson_r: 0.9 -> null",
+            ]
+        );
     }
 
     #[test]

@@ -38,6 +38,10 @@ pub struct ModelInfo {
     /// The zero-pad baseline's layout size.
     #[serde(default)]
     pub max_joints: Option<usize>,
+    /// The skeleton hashes of its training data: the skeletons `uvu eval` counts as seen
+    /// (None where model.json does not list them).
+    #[serde(default)]
+    pub train_skeletons: Option<Vec<String>>,
     /// The folder it was read from.
     #[serde(skip)]
     pub dir: PathBuf,

@@ -79,6 +79,11 @@ class TATConfig:
     # decoder: its row (displacement + global orientation, any heading) is unlike the local
     # rotations of the other joints, which share one MLP each way.
     root_head: bool = False
+    # Decoder: FiLM conditioning on the target skeleton (Perez et al. 2018): before each
+    # block's transformer layers every joint token becomes (1 + gamma(h_j)) * x + beta(h_j),
+    # gamma and beta linear in the joint's OwO embedding (zero at initialization), instead
+    # of the skeleton entering by the one additive term at the decoder's input alone.
+    film: bool = False
 
     def __post_init__(self):
         if len(self.strides) != self.blocks:
@@ -277,6 +282,22 @@ NAMES = {
     "paper-zeropad-rvq6": lambda: _paper("zeropad", "paper-zeropad-rvq6"),
     "paper-evaluator": lambda: _paper("evaluator", "paper-evaluator"),
 }
+
+
+def _ablation(name: str, change) -> RunConfig:
+    """small-nec-rvq6 with one change (issue 15's ablation rows: same steps, same seed)."""
+    cfg = _small("nec", name)
+    change(cfg)
+    return cfg
+
+
+# OwO pretext 0111 (Dist., LCA, Con.; no Offset): the paper's main model, Table 2.
+NAMES["small-nec-rvq6-owo0111"] = lambda: _ablation(
+    "small-nec-rvq6-owo0111", lambda c: setattr(c.owo, "offset", False)
+)
+NAMES["small-nec-rvq6-film"] = lambda: _ablation(
+    "small-nec-rvq6-film", lambda c: setattr(c.tat, "film", True)
+)
 for _r in (1, 2, 4, 6, 8):
     NAMES[f"small-nec-rvq{_r}"] = lambda r=_r: _small("nec", f"small-nec-rvq{r}", "rvq", r)
     NAMES[f"paper-nec-rvq{_r}"] = lambda r=_r: _paper("nec", f"paper-nec-rvq{r}", "rvq", r)

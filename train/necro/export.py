@@ -311,6 +311,8 @@ def model_json(cfg: RunConfig, files: dict, out: Path, default: bool, extra: dic
         "of skeletons.parquet, as written",
         "theta": "(B, T, J, 9) float32, (t, j, c) as the shards' theta column",
     }
+    if "train_skeletons" in extra:
+        meta["train_skeletons"] = extra["train_skeletons"]
     if kind == "tokenizer":
         meta["quantizer"] = {
             "type": cfg.quantizer.type,
@@ -324,6 +326,19 @@ def model_json(cfg: RunConfig, files: dict, out: Path, default: bool, extra: dic
     if cfg.kind == "evaluator":
         meta["embedding_dim"] = cfg.evaluator.dim
     return meta
+
+
+def data_line(data: Path) -> str:
+    """How the training data was made: the `uvu build` command from the dataset folder's
+    build.json (its input relative to the project root, so no path of this machine), and
+    the clips and skeletons it trained on."""
+    build = data / "build.json"
+    if not build.exists():
+        return f"a dataset folder without build.json ({data.name})"
+    b = json.loads(build.read_text())
+    root = Path(__file__).resolve().parents[2]
+    rel = os.path.relpath(b["input"], root)
+    return f"`uvu build --source {b['source']} --input {rel} --pipeline {b['pipeline_file']}`"
 
 
 def card(cfg: RunConfig, summary: dict, meta: dict, data: str) -> str:
@@ -411,7 +426,10 @@ def main(argv: list[str] | None = None) -> None:
         args.out / "weights.pt",
     )
     summary = state.get("summary", {})
-    (args.out / "card.md").write_text(card(cfg, summary, meta, str(state.get("data", "?"))))
+    data = data_line(Path(state["data"])) if state.get("data") else "not recorded"
+    if "train_skeletons" in meta:
+        data += f", its train split ({len(meta['train_skeletons'])} skeletons)"
+    (args.out / "card.md").write_text(card(cfg, summary, meta, data))
     print(json.dumps({"out": str(args.out), "parity": meta["parity"]}, indent=2))
 
 

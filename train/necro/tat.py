@@ -10,7 +10,8 @@ With `codes_to_joints` (the named configs) each joint token also starts with the
 vector, X_tj = Proj(h_j) + Lin(zq_t), the mirror of the encoder's input sum; with
 `pool_queries` (the named configs) the encoder's virtual joint starts as a learned pooling of
 the joint tokens, the mirror of that broadcast; with `root_head` the root's row has its
-own input and output MLPs.
+own input and output MLPs; with `film` every decoder block first modulates each joint
+token by its target joint's OwO embedding.
 """
 
 from __future__ import annotations
@@ -112,6 +113,12 @@ class TATDecoder(nn.Module):
         self.out = mlp(cfg.dim, cfg.dim, 9)
         self.out_root = mlp(cfg.dim, cfg.dim, 9) if cfg.root_head else None
         self.codes_to_joints = cfg.codes_to_joints
+        self.film = None
+        if cfg.film:
+            self.film = nn.ModuleList(nn.Linear(owo_dim, 2 * cfg.dim) for _ in cfg.strides)
+            for f in self.film:
+                nn.init.zeros_(f.weight)
+                nn.init.zeros_(f.bias)
         self.register_buffer("identity", IDENTITY, persistent=False)
         self.register_buffer("scale", THETA_SCALE, persistent=False)
 
@@ -120,7 +127,11 @@ class TATDecoder(nn.Module):
         v = self.inp(zq).unsqueeze(2)  # (B, T/r, 1, d)
         x = self.skel(h).unsqueeze(1) + (v if self.codes_to_joints else torch.zeros_like(v))
         x, m = _with_virtual(x, v, mask)  # (B, T/r, J+1, d), the virtual joint last
-        for blk in self.blocks:
+        for i, blk in enumerate(self.blocks):
+            if self.film is not None:
+                gamma, beta = self.film[i](h).unsqueeze(1).chunk(2, -1)  # (B, 1, J, d) each
+                joints = x[:, :, :-1] * (1 + gamma) + beta
+                x = torch.cat([joints, x[:, :, -1:]], 2)
             for layer in blk.joints:
                 x = over_joints(x, layer, m)
             x = over_time(x, blk.time)

@@ -319,6 +319,8 @@ def train(
         state["modules"] = {"owo_pretrain": pre, "main": model}
         params = [p for p in model.parameters() if p.requires_grad]
         train_clips = corpus.clips_of("train")
+        # The skeletons this model is trained on: what `uvu eval` counts as seen.
+        state["extra"]["train_skeletons"] = sorted({c.skeleton for c in train_clips})
         if cfg.kind == "evaluator":
             loss_mod = EvaluatorLoss(model)
             labels = corpus.labels(train_clips)

@@ -2,13 +2,14 @@
 traced (max abs diff <= 1e-4; codes identical), and model.json's contract keys."""
 
 import json
+from pathlib import Path
 
 import pytest
 import torch
 
 from necro.config import EvaluatorConfig, OwOConfig, QuantizerConfig, RunConfig, TATConfig
 from necro.evaluator import Evaluator
-from necro.export import export_models, model_json
+from necro.export import data_line, export_models, model_json, sample_skeleton, sample_theta
 from necro.owo import OwO
 from necro.tat import NEC
 from necro.zeropad import ZeroPad
@@ -55,6 +56,23 @@ def test_nec_export(tmp_path, qtype, depth):
     json.dumps(meta)
 
 
+def test_film_decoder_exports_and_conditions_on_the_skeleton(tmp_path):
+    torch.manual_seed(0)
+    cfg = tiny("nec")
+    cfg.tat.film = True
+    model = NEC(cfg.owo, cfg.tat, cfg.quantizer).eval()
+    warm_codebooks(model)
+    skel = list(sample_skeleton(5, 0).values())
+    with torch.no_grad():
+        codes = model.encode(sample_theta(16, 5, 0), *skel)
+        plain = model.decode(codes, *skel)
+        for f in model.decoder.film:  # zero at initialization: no change until trained
+            torch.nn.init.normal_(f.weight, std=0.3)
+        assert (model.decode(codes, *skel) - plain).abs().max() > 1e-3
+    files = export_models(cfg, model.owo, model, tmp_path / "film")
+    assert all(p <= 1e-4 for _, p in files.values())
+
+
 def test_zeropad_export(tmp_path):
     torch.manual_seed(0)
     cfg = tiny("zeropad")
@@ -74,3 +92,12 @@ def test_evaluator_export(tmp_path):
     files = export_models(cfg, model.owo, model, tmp_path)
     assert set(files) == {"owo", "motion", "text"}
     assert all(p <= 1e-4 for _, p in files.values())
+
+
+def test_the_card_says_how_the_data_was_built(tmp_path):
+    root = Path(__file__).resolve().parents[2]
+    build = {"source": "bvh", "input": str(root.parent / "corpus"), "pipeline_file": "p.toml"}
+    (tmp_path / "build.json").write_text(json.dumps(build))
+    line = data_line(tmp_path)
+    assert line == "`uvu build --source bvh --input ../corpus --pipeline p.toml`"
+    assert "without build.json" in data_line(tmp_path / "nothing")

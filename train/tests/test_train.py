@@ -79,6 +79,8 @@ def test_train_then_resume(data_dir, name_cache, tmp_path, monkeypatch):
     summary = json.loads((out / "summary.json").read_text())
     assert set(summary["test"]) == {"human", "quadruped"}
     assert summary["owo_test"]["skeletons"] >= 1
+    train = {c.skeleton for c in D.read_clips(data_dir, ("train",))}
+    assert state["extra"]["train_skeletons"] == sorted(train)
     # Another config in the same folder is refused.
     with pytest.raises(ValueError, match="another config"):
         T.train(tiny("nec", iters=7), data_dir, out)

@@ -16,6 +16,8 @@ use crate::model::SkeletonInput;
 pub struct MotionRow {
     pub id: String,
     pub source: String,
+    /// The pipeline label's corpus (e.g. `bandai`), if it names one.
+    pub corpus: Option<String>,
     pub subset: String,
     pub species: String,
     pub split: String,
@@ -183,6 +185,13 @@ const fn col<R>(name: &'static str, field: Field<R>) -> Col<R> {
 pub static MOTION: &[Col<MotionRow>] = &[
     col("id", Field::Str(|r| &r.id, |r, v| r.id = v)),
     col("source", Field::Str(|r| &r.source, |r, v| r.source = v)),
+    Col {
+        optional: true,
+        ..col(
+            "corpus",
+            Field::OptStr(|r| r.corpus.as_deref(), |r, v| r.corpus = v),
+        )
+    },
     col("subset", Field::Str(|r| &r.subset, |r, v| r.subset = v)),
     col("species", Field::Str(|r| &r.species, |r, v| r.species = v)),
     col("split", Field::Str(|r| &r.split, |r, v| r.split = v)),

@@ -701,4 +701,9 @@ fn eval_splits_seen_and_unseen_and_sources_and_a_refused_clip_blanks_nothing() {
         assert!(entry["mpjpe_w64"].as_f64().is_some() && entry["mpjpe_per_clip"].is_f64());
     }
     assert!(nec["sources"]["bvh/labrador"]["mpjpe"].as_f64().is_some());
+    // Beside its own figures, NEC's on the clips the baseline took too: like for like.
+    let common = &nec["subsets"]["human"]["common"];
+    assert_eq!(common["clips"], walks);
+    assert!(common["mpjpe"].as_f64().unwrap() > 0.0);
+    assert!(zp["subsets"]["human"].get("common").is_none());
 }

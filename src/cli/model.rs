@@ -7,7 +7,7 @@ use serde_json::json;
 use uvu::metrics::eval::{self, EvalOptions, EvalSet, EvaluatorSpace};
 use uvu::metrics::report::{self, MetricsFile};
 use uvu::model::tokenizer::default_model;
-use uvu::model::{Evaluator, TextEncoder, Tokenizer, text};
+use uvu::model::{Evaluator, ModelInfo, TextEncoder, Tokenizer, text};
 use uvu::progress::Progress;
 use uvu::tokenize::{self, CodesFile, Prepared};
 
@@ -327,8 +327,20 @@ pub fn eval(a: &EvalArgs) -> Result<()> {
     };
     let mut evaluator = Evaluator::load(&evaluator_dir, a.threads)?;
     let mut space = Some(EvaluatorSpace::new(&mut evaluator, &mut text, &set)?);
+    let infos = models
+        .iter()
+        .map(|d| ModelInfo::load(d))
+        .collect::<Result<Vec<_>, _>>()?;
     let opts = EvalOptions {
         repeats: a.repeats,
+        taken_by_all: set
+            .clips
+            .iter()
+            .map(|c| {
+                let joints = set.skeletons[c.skeleton].parents.len();
+                infos.iter().all(|m| m.check_joints(joints).is_ok())
+            })
+            .collect(),
         ..EvalOptions::default()
     };
     let bar = Bar::new(false, "clips");

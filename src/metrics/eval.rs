@@ -20,7 +20,7 @@ use glam::DVec3;
 use serde_json::Value;
 
 use super::report::{
-    Ci95, Coverage, GroundTruth, ModelMetrics, Refused, SubsetMetrics, Timing, TransferCi95,
+    Ci95, Common, Coverage, GroundTruth, ModelMetrics, Refused, SubsetMetrics, Timing, TransferCi95,
     TransferMetrics,
 };
 use crate::dataset::build::BuildError;
@@ -335,6 +335,10 @@ impl EvaluatorSpace<'_> {
 pub struct EvalOptions {
     pub repeats: usize,
     pub seed: u64,
+    /// Per clip of the set, whether every model evaluated beside this one takes it (empty:
+    /// all do). A model that took clips others refused also reports its figures on the
+    /// clips all took (`common`), the like-for-like comparison.
+    pub taken_by_all: Vec<bool>,
 }
 
 impl Default for EvalOptions {
@@ -342,6 +346,7 @@ impl Default for EvalOptions {
         EvalOptions {
             repeats: 20,
             seed: 0,
+            taken_by_all: Vec::new(),
         }
     }
 }
@@ -374,6 +379,15 @@ pub fn model_metrics(
         let why = model.check_joints(joints).err();
         why.unwrap_or_else(|| "the model gave no reconstruction".into())
     };
+    let errors: Vec<Option<MotionErrors>> = (0..set.clips.len())
+        .map(|i| {
+            let c = &set.clips[i];
+            let (parents, offsets) = set.skeletons[c.skeleton].geometry();
+            let pred = recon[i].as_ref()?;
+            Some(metrics::motion_errors(&parents, &offsets, &c.theta, pred))
+        })
+        .collect();
+    let of = |idx: &[usize]| -> Vec<MotionErrors> { idx.iter().filter_map(|&i| errors[i]).collect() };
     let entry = |members: &[usize]| {
         let (taken, left): (Vec<usize>, Vec<usize>) =
             members.iter().partition(|&&i| recon[i].is_some());
@@ -398,16 +412,24 @@ pub fn model_metrics(
             null_metrics(&mut entry, &format!("took no clip of this subset: {why}"));
             return entry;
         }
-        let errors: Vec<MotionErrors> = taken
+        motion_entry(&mut entry, &of(&taken));
+        let common: Vec<usize> = taken
             .iter()
-            .map(|&i| {
-                let c = &set.clips[i];
-                let (parents, offsets) = set.skeletons[c.skeleton].geometry();
-                let pred = recon[i].as_ref().expect("taken");
-                metrics::motion_errors(&parents, &offsets, &c.theta, pred)
-            })
+            .copied()
+            .filter(|&i| opts.taken_by_all.get(i).copied().unwrap_or(true))
             .collect();
-        motion_entry(&mut entry, &errors);
+        if !common.is_empty() && common.len() < taken.len() {
+            let mut c = SubsetMetrics::default();
+            motion_entry(&mut c, &of(&common));
+            entry.common = Some(Common {
+                clips: common.len(),
+                mpjpe: c.mpjpe,
+                mpjpe_per_clip: c.mpjpe_per_clip,
+                mpjpe_w64: c.mpjpe_w64,
+                mpjpe_nt: c.mpjpe_nt,
+                geodist_deg: c.geodist_deg,
+            });
+        }
         match (space.as_ref(), generated.as_ref()) {
             (Some(s), Some(g)) => embedding_entry(&mut entry, &taken, s, g, opts),
             _ => text_null(&mut entry, "no evaluator"),

@@ -77,6 +77,10 @@ pub struct SubsetMetrics {
     /// The clips it could not take, and why.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub refused: Vec<Refused>,
+    /// Where another model evaluated beside it refused some of the clips it took: its
+    /// errors on the clips every model took.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub common: Option<Common>,
     #[serde(default)]
     pub mpjpe: Option<f64>,
     /// The mean of the clips' MPJPE (each clip weighs the same).
@@ -114,6 +118,17 @@ pub struct SubsetMetrics {
 pub struct Coverage {
     pub clips: usize,
     pub of: usize,
+}
+
+/// A model's errors on the clips of a group that every model evaluated took.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Common {
+    pub clips: usize,
+    pub mpjpe: Option<f64>,
+    pub mpjpe_per_clip: Option<f64>,
+    pub mpjpe_w64: Option<f64>,
+    pub mpjpe_nt: Option<f64>,
+    pub geodist_deg: Option<f64>,
 }
 
 /// A clip a model could not take.
@@ -172,7 +187,8 @@ impl ModelMetrics {
 /// The metrics as a table, `md` or `csv`: one row per group of clips (subset, then source)
 /// and model (the ground truth first, where there is one), with the clips each model took
 /// of the group's, MPJPE (pooled, per clip, on 64-frame windows), MPJPE-NT, GeoDist, R@1,
-/// R@3 and FID.
+/// R@3, FID and, where another model refused some of its clips, MPJPE on the clips all
+/// models took (and their count).
 #[must_use]
 pub fn table(metrics: &MetricsFile, format: &str) -> String {
     let mut groups: Vec<String> = metrics
@@ -184,7 +200,7 @@ pub fn table(metrics: &MetricsFile, format: &str) -> String {
     groups.dedup();
     let header: Vec<String> = [
         "subset", "model", "clips", "MPJPE", "per clip", "w64", "MPJPE-NT", "GeoDist", "R@1",
-        "R@3", "FID",
+        "R@3", "FID", "MPJPE on clips all took",
     ]
     .map(String::from)
     .to_vec();
@@ -219,6 +235,9 @@ pub fn table(metrics: &MetricsFile, format: &str) -> String {
                 num(r(0), 3),
                 num(r(2), 3),
                 num(e.fid, 3),
+                e.common.as_ref().map_or("-".into(), |c| {
+                    format!("{} ({})", num(c.mpjpe, 4), c.clips)
+                }),
             ]);
         }
     }

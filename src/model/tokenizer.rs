@@ -57,6 +57,18 @@ pub struct Quantizer {
 }
 
 impl ModelInfo {
+    /// Whether the model can take a skeleton of `joints` joints (the zero-pad baseline
+    /// only up to its layout), and why not.
+    pub fn check_joints(&self, joints: usize) -> Result<(), String> {
+        match self.max_joints {
+            Some(max) if joints > max => Err(format!(
+                "{}: a skeleton of {joints} joints is larger than its zero-pad layout ({max} joints)",
+                self.name
+            )),
+            _ => Ok(()),
+        }
+    }
+
     /// Reads `dir/model.json`.
     pub fn load(dir: &Path) -> Result<ModelInfo, ModelError> {
         let path = dir.join("model.json");
@@ -284,13 +296,7 @@ impl Tokenizer {
     /// Whether the model can take a skeleton of `joints` joints (the zero-pad baseline
     /// only up to its layout), and why not.
     pub fn check_joints(&self, joints: usize) -> Result<(), String> {
-        match self.info.max_joints {
-            Some(max) if joints > max => Err(format!(
-                "{}: a skeleton of {joints} joints is larger than its zero-pad layout ({max} joints)",
-                self.info.name
-            )),
-            _ => Ok(()),
-        }
+        self.info.check_joints(joints)
     }
 
     fn zeropad(&self) -> bool {

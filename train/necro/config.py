@@ -46,6 +46,10 @@ class QuantizerConfig:
     ema_decay: float = 0.99  # EMA codebook updates (van den Oord et al. 2017, appendix)
     commitment: float = 0.02  # beta of the commitment loss
     reset_below: float = 0.1  # restart a code below this fraction of its uniform EMA usage
+    # Quantize a training step with the codes looked up before that step's EMA update (VQ-VAE,
+    # MoMask's QuantizeEMAReset). False: looked up again after it, so a code just restarted
+    # on an input quantizes that input with no error in that step (the shipped models).
+    lookup_before_update: bool = False
 
     def __post_init__(self):
         if self.type not in ("rvq", "vq"):
@@ -151,6 +155,10 @@ class RunConfig:
     owo_optim: OptimConfig = field(default_factory=lambda: OptimConfig(iters=1000, lr=5e-4))
     loss: LossConfig = field(default_factory=LossConfig)
     rest_pose_prob: float = 0.5  # rest-pose randomization, per training window
+    # Skeleton-balanced sampling: each epoch draws its windows (as many as there are) with
+    # weights n_s^-balance, n_s the windows of the window's skeleton: 0 shuffles every window
+    # once (the shipped models), 0.5 weighs by 1/sqrt(n_s), 1 gives every skeleton one share.
+    balance: float = 0.0
     seed: int = 0
     log_every: int = 25
     ckpt_every: int = 200
@@ -160,6 +168,8 @@ class RunConfig:
             raise ValueError(f"config {self.name}: kind {self.kind!r} is not one of {KINDS}")
         if not 0.0 <= self.rest_pose_prob <= 1.0:
             raise ValueError(f"config {self.name}: rest_pose_prob must be in [0, 1]")
+        if not 0.0 <= self.balance <= 1.0:
+            raise ValueError(f"config {self.name}: balance must be in [0, 1]")
 
     @property
     def variant(self) -> str:
@@ -272,15 +282,22 @@ def _paper(kind: str, name: str, qtype: str = "rvq", depth: int = 6) -> RunConfi
     )
 
 
+def _evaluator(cfg: RunConfig) -> RunConfig:
+    # Its own seed, so its OwO (pretrained in its own first stage) is not the weights of the
+    # tokenizers it judges, whose configs all use seed 0.
+    cfg.seed = 1
+    return cfg
+
+
 NAMES = {
     "small-owo": lambda: _small("owo", "small-owo"),
     "small-nec-vq": lambda: _small("nec", "small-nec-vq", "vq", 1),
     "small-zeropad-rvq6": lambda: _small("zeropad", "small-zeropad-rvq6"),
-    "small-evaluator": lambda: _small("evaluator", "small-evaluator"),
+    "small-evaluator": lambda: _evaluator(_small("evaluator", "small-evaluator")),
     "paper-owo": lambda: _paper("owo", "paper-owo"),
     "paper-nec-vq": lambda: _paper("nec", "paper-nec-vq", "vq", 1),
     "paper-zeropad-rvq6": lambda: _paper("zeropad", "paper-zeropad-rvq6"),
-    "paper-evaluator": lambda: _paper("evaluator", "paper-evaluator"),
+    "paper-evaluator": lambda: _evaluator(_paper("evaluator", "paper-evaluator")),
 }
 
 
@@ -297,6 +314,12 @@ NAMES["small-nec-rvq6-owo0111"] = lambda: _ablation(
 )
 NAMES["small-nec-rvq6-film"] = lambda: _ablation(
     "small-nec-rvq6-film", lambda c: setattr(c.tat, "film", True)
+)
+NAMES["small-nec-rvq6-balanced"] = lambda: _ablation(
+    "small-nec-rvq6-balanced", lambda c: setattr(c, "balance", 0.5)
+)
+NAMES["small-nec-rvq6-lookup"] = lambda: _ablation(
+    "small-nec-rvq6-lookup", lambda c: setattr(c.quantizer, "lookup_before_update", True)
 )
 for _r in (1, 2, 4, 6, 8):
     NAMES[f"small-nec-rvq{_r}"] = lambda r=_r: _small("nec", f"small-nec-rvq{r}", "rvq", r)

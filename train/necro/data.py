@@ -196,23 +196,42 @@ class BucketBatches:
     ranks the same number."""
 
     def __init__(
-        self, windows, joint_counts, batch_size, seed=0, rank=0, world=1, bucket=8, min_size=1
+        self,
+        windows,
+        joint_counts,
+        batch_size,
+        seed=0,
+        rank=0,
+        world=1,
+        bucket=8,
+        min_size=1,
+        weights=None,
     ):
         self.windows = windows
+        # With weights, each epoch draws len(windows) windows with replacement by weight.
+        self.weights = weights
+        self.keys = [(w.length, joint_counts[k] // bucket) for k, w in enumerate(windows)]
         # Batches smaller than min_size are dropped (the evaluator asks for 2: one window
         # gives a contrastive loss nothing to contrast).
         self.min_size = min_size
         self.batch_size = batch_size
         self.seed, self.rank, self.world = seed, rank, world
+        self.groups = self._groups(range(len(windows)))
+
+    def _groups(self, picked) -> list[list[int]]:
         groups: dict[tuple[int, int], list[int]] = {}
-        for k, w in enumerate(windows):
-            groups.setdefault((w.length, joint_counts[k] // bucket), []).append(k)
-        self.groups = [groups[k] for k in sorted(groups)]
+        for k in picked:
+            groups.setdefault(self.keys[k], []).append(k)
+        return [groups[k] for k in sorted(groups)]
 
     def epoch(self, epoch: int) -> list[list[int]]:
         rng = random.Random(self.seed * 100003 + epoch)
+        groups = self.groups
+        if self.weights is not None:
+            n = len(self.windows)
+            groups = self._groups(sorted(rng.choices(range(n), weights=self.weights, k=n)))
         batches = []
-        for g in self.groups:
+        for g in groups:
             g = g[:]
             rng.shuffle(g)
             cut = [g[i : i + self.batch_size] for i in range(0, len(g), self.batch_size)]
@@ -220,6 +239,15 @@ class BucketBatches:
         rng.shuffle(batches)
         n = len(batches) // self.world * self.world
         return batches[self.rank : n : self.world]
+
+
+def skeleton_weights(clips: list[Clip], windows: list[Window], balance: float) -> list[float]:
+    """Each window's sampling weight n_s^-balance, n_s the windows of its skeleton."""
+    skeleton = [clips[w.clip].skeleton for w in windows]
+    counts: dict[str, int] = {}
+    for s in skeleton:
+        counts[s] = counts.get(s, 0) + 1
+    return [counts[s] ** -balance for s in skeleton]
 
 
 def motion_batch(

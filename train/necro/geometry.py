@@ -97,30 +97,28 @@ def randomize_rest_pose(
     theta (B, T, J, 9), parents (B, J), offsets (B, J, 3), t0 (B,) int64 -> (theta', offsets')
     with FK(theta', offsets') == FK(theta, offsets) at every frame.
 
-    Each joint's frame is turned by a constant A_j = G_j(t0)^T G_root(t0), so that at t0
-    every joint has the root's orientation (the pose at t0, seen from the root, is the new
-    rest pose). Then, with G'_j(t) = G_j(t) A_j:
-      offsets'_j = A_parent^T offset_j = G_root(t0)^T (p_j(t0) - p_parent(t0))   (eq. 2)
-      L'_j(t)    = A_parent^T L_j(t) A_j                                          (eq. 3)
-      G'_root(t) = G_root(t) A_root = G_root(t)                                   (eq. 4)
-    and p_j = p_parent + G'_parent offsets'_j = p_parent + G_parent offset_j (FK unchanged).
-    Deviation from the brief's wording "R_parent(t0)^T (p_j - p_parent)": with R_parent the
-    parent's world rotation that is the original offset again; the rotation that makes t0 a
-    new rest pose is the root's, which is what is used here.
+    The one definition of src/augment/rest_pose.rs (`uvu augment --rest-pose`): with G_j(t)
+    the global rotation of joint j and p_j(t) its position (eqs. 1-2),
+      offsets'_j = p_j(t0) - p_parent(t0) = G_parent(t0) offset_j                (eq. 3)
+      L'_j(t)    = G_parent(t0) L_j(t) G_j(t0)^-1   (G_parent = I for the root)  (eq. 4)
+    so G'_j(t) = G_j(t) G_j(t0)^-1: at t0 every joint, the root too, has the identity
+    rotation (the pose at t0, in world axes, is the new rest pose), and
+    p_j = p_parent + G'_parent offsets'_j = p_parent + G_parent offset_j (FK unchanged).
+    Root displacements are untouched; padded joints (parent -1 past index 0) keep theirs.
     """
-    bsz = theta.shape[0]
+    bsz, joints = theta.shape[0], theta.shape[2]
     batch = torch.arange(bsz, device=theta.device)
     _, world = forward_kinematics(theta, parents, offsets)  # (B, T, J, 3, 3)
     g0 = world[batch, t0]  # (B, J, 3, 3)
-    a = g0.transpose(-1, -2) @ g0[:, :1]  # A_j (B, J, 3, 3)
-    a_par = a[batch.unsqueeze(1), parents.clamp(min=0)]  # (B, J, 3, 3)
+    g0_par = g0[batch.unsqueeze(1), parents.clamp(min=0)]  # (B, J, 3, 3)
+    eye = torch.eye(3, dtype=theta.dtype, device=theta.device).expand_as(g0)
     is_root = (parents < 0).view(bsz, -1, 1, 1)
-    eye = torch.eye(3, dtype=theta.dtype, device=theta.device).expand_as(a)
-    a_par = torch.where(is_root, eye, a_par)
-    a = torch.where(is_root, eye, a)  # the root (and padding) keeps its frame
-    new_off = (a_par.transpose(-1, -2) @ offsets.unsqueeze(-1)).squeeze(-1)
+    index = torch.arange(joints, device=theta.device).view(1, -1, 1, 1)
+    g0_par = torch.where(is_root, eye, g0_par)
+    g0 = torch.where(is_root & (index > 0), eye, g0)  # padding keeps its frame
+    new_off = (g0_par @ offsets.unsqueeze(-1)).squeeze(-1)
     local = rot6d_to_matrix(theta[..., 3:9])  # (B, T, J, 3, 3)
-    new_local = a_par.transpose(-1, -2).unsqueeze(1) @ local @ a.unsqueeze(1)
+    new_local = g0_par.unsqueeze(1) @ local @ g0.transpose(-1, -2).unsqueeze(1)
     out = theta.clone()
     out[..., 3:9] = matrix_to_rot6d(new_local)
     return out, new_off

@@ -105,23 +105,26 @@ class ResidualVQ(nn.Module):
         return out
 
     def forward(self, z: torch.Tensor):
-        """Training path: (straight-through quantized z, codes, commitment loss, perplexity)."""
+        """Training path: (straight-through quantized z, codes, commitment loss, perplexity
+        of each stage's codes in the batch (R,): the code usage per RVQ stage)."""
         flat = z.flatten(0, -2)
         residual = flat.detach()
         quant = torch.zeros_like(flat)
         codes = []
         for book in self.books:
             idx = nearest(residual, book.embed)
+            q = book.embed[idx].clone()
             if self.training:
                 book.update(residual, idx)
-                idx = nearest(residual, book.embed)
-            q = book.embed[idx]
+                if not self.cfg.lookup_before_update:
+                    idx = nearest(residual, book.embed)
+                    q = book.embed[idx]
             quant = quant + q
             residual = residual - q
             codes.append(idx)
         commit = F.mse_loss(flat, quant.detach())
         out = flat + (quant - flat).detach()  # straight-through
-        probs = F.one_hot(codes[0], self.cfg.codebook_size).float().mean(0)
-        perplexity = torch.exp(-(probs * (probs + 1e-10).log()).sum())
+        probs = F.one_hot(torch.stack(codes), self.cfg.codebook_size).float().mean(1)  # (R, K)
+        perplexity = torch.exp(-(probs * (probs + 1e-10).log()).sum(-1))
         codes_t = torch.stack(codes, -1).reshape(*z.shape[:-1], len(self.books))
         return out.reshape(z.shape), codes_t, commit, perplexity

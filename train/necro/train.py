@@ -74,7 +74,9 @@ class TokenizerLoss(nn.Module):
             "theta": w.theta * masked_mse(out * scale, theta * scale, skel["mask"]),
             "positions": w.positions * masked_mse(pos, ref, skel["mask"]),
             "commit": w.commitment * self.cfg.quantizer.commitment * commit,
-            "_perplexity": ppl.detach(),
+            # Code usage per RVQ stage: stage 1 as before, then one entry per later stage.
+            "_perplexity": ppl[0].detach(),
+            **{f"_perplexity{r + 1}": p.detach() for r, p in enumerate(ppl[1:], 1)},
         }
 
 
@@ -156,6 +158,7 @@ def window_batches(corpus, clips, cfg, dist, step, window, multiple, extra=None)
         dist.rank,
         dist.world,
         min_size=2 if extra is not None else 1,  # the evaluator contrasts within a batch
+        weights=D.skeleton_weights(clips, windows, cfg.balance) if cfg.balance else None,
     )
     per_epoch = max(1, len(sampler.epoch(0)))
     epoch, skip = divmod(step, per_epoch)

@@ -133,3 +133,61 @@ def test_the_builds_captions_are_these_labels(shards):
     assert any(c.texts for c in clips), "a dataset built before [captions]: rebuild it"
     for c in clips:
         assert (c.texts[0] if c.texts else None) == label(c.raw_path, cmu), c.raw_path
+
+
+def test_rest_pose_randomization_is_uvu_augments(tmp_path):
+    """necro.geometry.randomize_rest_pose and `uvu augment --rest-pose` (Rust) give the same
+    Theta and offsets for the same clip and frame: one definition, two implementations."""
+    import json
+    import subprocess
+
+    import pyarrow.parquet as pq
+    from conftest import REPO
+
+    from necro.geometry import randomize_rest_pose
+
+    uvu = REPO / "target" / "debug" / "uvu"
+    if not uvu.exists():
+        pytest.skip(f"SKIPPED: no {uvu} (cargo build first)")
+    ds, aug = tmp_path / "ds", tmp_path / "aug"
+    run = {"check": True, "capture_output": True}
+    subprocess.run([str(uvu), "build", "--source", "bvh", "--input", str(REPO / "samples"),
+                    "--pipeline", str(REPO / "pipelines" / "samples.toml"), "--out", str(ds)],
+                   **run)  # fmt: skip
+    subprocess.run([str(uvu), "augment", "--data", str(ds), "--out", str(aug), "--rest-pose",
+                    "2"], **run)  # fmt: skip
+    source = {c.id: c for c in D.read_clips(ds)}
+    skeletons = {**D.read_skeletons(ds), **D.read_skeletons(aug)}
+    made = {c.id: c for c in D.read_clips(aug)}
+    rows = pq.read_table(sorted(aug.glob("motions-*.parquet"))).to_pylist()
+    assert len(rows) == 2 * len(source)
+    for r in rows:
+        src, t0 = source[r["augmented_from"]], json.loads(r["augmentation"])["t0"]
+        s, a = skeletons[src.skeleton], skeletons[r["skeleton"]]
+        theta = torch.from_numpy(src.theta).double().unsqueeze(0)
+        parents = torch.from_numpy(s.parents).unsqueeze(0)
+        offsets = torch.from_numpy(s.offsets).double().unsqueeze(0)
+        new_theta, new_off = randomize_rest_pose(theta, parents, offsets, torch.tensor([t0]))
+        np.testing.assert_allclose(new_off[0].numpy(), a.offsets, atol=1e-5, err_msg=r["id"])
+        np.testing.assert_allclose(new_theta[0].numpy(), made[r["id"]].theta, atol=1e-4)
+
+
+def test_balanced_sampling_gives_rare_skeletons_their_share():
+    clips = [D.Clip(id=f"c{i}", skeleton="big" if i < 9 else "rare", split="train",
+                    subset="human", species="human", fps=30.0,
+                    theta=np.zeros((64, 20, 9), np.float32), start_position=np.zeros(3),
+                    raw_path="", texts=[])
+             for i in range(10)]  # fmt: skip
+    windows = [D.Window(i, s, 16) for i in range(10) for s in range(0, 48, 16)]
+    joints = [20] * len(windows)
+    rare = [k for k, w in enumerate(windows) if w.clip == 9]
+
+    def share(balance):
+        weights = D.skeleton_weights(clips, windows, balance) if balance else None
+        sampler = D.BucketBatches(windows, joints, 4, seed=0, weights=weights)
+        drawn = [k for e in range(200) for b in sampler.epoch(e) for k in b]
+        return sum(k in rare for k in drawn) / len(drawn)
+
+    assert abs(share(0.0) - 0.1) < 0.02  # every window once per epoch: 1 clip in 10
+    assert abs(share(1.0) - 0.5) < 0.05  # each skeleton its share
+    assert 0.2 < share(0.5) < 0.3  # 1/sqrt(n): sqrt(3) / (sqrt(27) + sqrt(3)) = 0.25

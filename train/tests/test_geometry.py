@@ -82,13 +82,13 @@ def test_rest_pose_randomization_keeps_fk():
         before[mask.unsqueeze(1).expand(-1, 7, -1)],
         atol=1e-10,
     )
-    # The rest pose did change, bone lengths did not, and at t0 every joint has the root's
-    # orientation (the new rest pose is the pose at t0).
+    # The rest pose did change, bone lengths did not, and at t0 every joint has the identity
+    # rotation (the new rest pose is the pose at t0, in world axes).
     assert (new_off - offsets).abs().max() > 1e-3
     np.testing.assert_allclose(new_off.norm(dim=-1), offsets.norm(dim=-1), atol=1e-12)
     _, world = forward_kinematics(new_theta, parents, new_off)
     for b in range(2):
         for j in np.nonzero(mask[b].numpy())[0]:
-            np.testing.assert_allclose(world[b, t0[b], j], world[b, t0[b], 0], atol=1e-10)
+            np.testing.assert_allclose(world[b, t0[b], j], torch.eye(3).double(), atol=1e-10)
     # Root displacements are untouched.
     np.testing.assert_array_equal(new_theta[..., 0, 0:3], theta[..., 0, 0:3])

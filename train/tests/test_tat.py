@@ -49,6 +49,23 @@ def test_training_keeps_a_bottleneck_with_fewer_inputs_than_codes():
     assert used > 32  # codes survive between steps
 
 
+def test_lookup_before_update_quantizes_with_the_codes_before_the_step():
+    torch.manual_seed(0)
+    z = torch.randn(32, 8)
+    for before in (True, False):
+        cfg = QuantizerConfig(type="rvq", depth=2, codebook_size=64, lookup_before_update=before)
+        q = ResidualVQ(cfg, 8).train()
+        q(z)  # the first step draws the codebooks from the data
+        books = [b.embed.clone() for b in q.books]
+        zq, codes, _, ppl = q(z)
+        assert ppl.shape == (2,) and (ppl >= 1).all()  # code usage per RVQ stage
+        old = books[0][codes[:, 0]] + books[1][codes[:, 1]]
+        if before:
+            torch.testing.assert_close(zq, old)
+        else:  # looked up again after the EMA step (and its restarts)
+            assert (zq - old).abs().max() > 1e-6
+
+
 def test_straight_through_passes_gradients():
     q = ResidualVQ(QuantizerConfig(type="vq", depth=1, codebook_size=8), 4)
     z = torch.randn(10, 4, requires_grad=True)

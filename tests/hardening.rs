@@ -221,6 +221,9 @@ fn a_build_resumes_itself_and_replaces_another_only_with_force() {
     let again = build(&raw, &ds, &[]);
     assert!(again.status.success(), "the same build resumes");
     assert!(String::from_utf8_lossy(&again.stdout).contains("already done"));
+    let forced = build(&raw, &ds, &["--force"]);
+    assert!(forced.status.success(), "--force builds it again");
+    assert!(!String::from_utf8_lossy(&forced.stdout).contains("already done"));
     // Another input folder (or source, or pipeline) into the same --out.
     let other = dir.path().join("other");
     std::fs::create_dir(&other).unwrap();

@@ -629,6 +629,10 @@ fn eval_splits_seen_and_unseen_and_sources_and_a_refused_clip_blanks_nothing() {
         let held = r.corpus.as_deref() == Some("labrador");
         assert_eq!(r.split, if held { "test" } else { "train" }, "{}", r.id);
     }
+    for s in uvu::dataset::shards::read_skeletons(&ds.join("skeletons.parquet")).unwrap() {
+        let dog = s.subset == "quadruped";
+        assert_eq!(s.held_out.as_deref(), dog.then_some("corpus"), "{}", s.skeleton);
+    }
     let walk = rows.iter().find(|r| r.raw_path.ends_with(WALK)).unwrap();
     let walks = rows.iter().filter(|r| r.skeleton == walk.skeleton).count();
     let humans = rows.iter().filter(|r| r.subset == "human").count();

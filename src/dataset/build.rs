@@ -40,7 +40,8 @@ pub struct BuildOptions {
     pub shard: Option<(usize, usize)>,
     /// Files per chunk.
     pub chunk_files: usize,
-    /// Replace what `out` holds unless it is this build's own (then the build resumes).
+    /// Replace what `out` holds, this build's own chunks too (without it the same build
+    /// resumes, and anything else in `out` is refused).
     pub force: bool,
 }
 
@@ -252,21 +253,23 @@ pub fn build(opts: &BuildOptions, progress: &dyn Progress) -> Result<Summary, Bu
         .map_err(io_err(&opts.input))?
         .display()
         .to_string();
-    let resumes = read_json::<BuildInfo>(&opts.out.join("build.json")).is_ok_and(|b| {
-        (
-            &b.source,
-            &b.input,
-            &b.pipeline_sha256,
-            b.chunk_files,
-            b.shard,
-        ) == (
-            &opts.source,
-            &input,
-            &opts.pipeline.sha256,
-            opts.chunk_files,
-            opts.shard,
-        )
-    });
+    // `--force` starts over: a resumed build keeps the chunks an older uvu wrote.
+    let resumes = !opts.force
+        && read_json::<BuildInfo>(&opts.out.join("build.json")).is_ok_and(|b| {
+            (
+                &b.source,
+                &b.input,
+                &b.pipeline_sha256,
+                b.chunk_files,
+                b.shard,
+            ) == (
+                &opts.source,
+                &input,
+                &opts.pipeline.sha256,
+                opts.chunk_files,
+                opts.shard,
+            )
+        });
     crate::fsio::check_out_dir(&opts.out, &[&opts.input])?;
     let side = match opts.source.as_str() {
         "humanml3d" => Some(humanml3d::load(&opts.input)?),

@@ -154,9 +154,10 @@ pub fn add_windows(clip: &Clip, meta: &ClipMeta, pipeline: &Pipeline, result: &m
             .unwrap_or(("other", &label.species)),
         subset => (subset, label.species.as_str()),
     };
-    let skeleton = skeleton_row(clip, subset, species);
+    let mut skeleton = skeleton_row(clip, subset, species);
     let corpus = label.corpus.as_deref();
-    let split = if held_out(corpus, &skeleton.skeleton, pipeline) {
+    skeleton.held_out = held_out(corpus, &skeleton.skeleton, pipeline).map(str::to_string);
+    let split = if skeleton.held_out.is_some() {
         "test"
     } else {
         meta.split
@@ -271,14 +272,15 @@ pub fn skeleton_row(clip: &Clip, subset: &str, species: &str) -> SkeletonRow {
             .flat_map(|e| e.offset.to_array().map(|v| v as f32))
             .collect(),
         name_embeddings: Vec::new(),
+        held_out: None,
     }
 }
 
 /// The subset (and species, where it follows) of a cleaned skeleton that no label names,
 /// from its canonical joint names and rest pose: a `Head` (or a `Neck`), `LeftFoot` and
-/// `RightFoot` (and a `Hips` or the root) are needed; with a joint named `Tail...`, or with the angle
-/// between hips-to-head and hips-to-feet (the feet's mean) under 135 degrees, it is a
-/// `quadruped` (a head ahead of the body), else (the head on the far side of the hips
+/// `RightFoot` (and a `Hips` or the root) are needed; with a joint named `Tail...`, or with
+/// the angle between hips-to-head and hips-to-feet (the feet's mean) under 135 degrees, it
+/// is a `quadruped` (a head ahead of the body), else (the head on the far side of the hips
 /// from the feet) a `human`. None where the names are missing: the subset stays `other`.
 #[must_use]
 pub fn infer_subset(
@@ -307,13 +309,19 @@ pub fn infer_subset(
     }
 }
 
-/// Whether a skeleton's clips are held out (all in test): its corpus is one of the
-/// split's `holdout_sources`, or its seeded hash falls in the `holdout_skeletons` share.
+/// Why a skeleton's clips are held out (all in test), if they are: its `corpus` is one of
+/// the split's `holdout_sources`, or its `skeleton` hash (seeded) falls in the
+/// `holdout_skeletons` share.
 #[must_use]
-pub fn held_out(corpus: Option<&str>, skeleton: &str, pipeline: &Pipeline) -> bool {
+pub fn held_out(corpus: Option<&str>, skeleton: &str, pipeline: &Pipeline) -> Option<&'static str> {
     let s = &pipeline.split;
-    corpus.is_some_and(|c| s.holdout_sources.iter().any(|h| h == c))
-        || unit(s.seed, &format!("skeleton:{skeleton}")) < s.holdout_skeletons
+    if corpus.is_some_and(|c| s.holdout_sources.iter().any(|h| h == c)) {
+        Some("corpus")
+    } else if unit(s.seed, &format!("skeleton:{skeleton}")) < s.holdout_skeletons {
+        Some("skeleton")
+    } else {
+        None
+    }
 }
 
 /// A seeded hash of `key` in [0, 1).
@@ -372,9 +380,9 @@ mod tests {
         p.split.holdout_sources = vec!["zoo".into()];
         p.split.holdout_skeletons = 0.3;
         let skeleton = |i: usize| format!("{i:016x}");
-        assert!((0..100).all(|i| held_out(Some("zoo"), &skeleton(i), &p)));
+        assert!((0..100).all(|i| held_out(Some("zoo"), &skeleton(i), &p) == Some("corpus")));
         let held = (0..2000)
-            .filter(|&i| held_out(Some("farm"), &skeleton(i), &p))
+            .filter(|&i| held_out(Some("farm"), &skeleton(i), &p) == Some("skeleton"))
             .count();
         assert!(
             (500..700).contains(&held),
@@ -385,7 +393,7 @@ mod tests {
             held_out(Some("x"), &skeleton(7), &p)
         );
         p.split.holdout_skeletons = 0.0;
-        assert!((0..100).all(|i| !held_out(Some("farm"), &skeleton(i), &p)));
+        assert!((0..100).all(|i| held_out(Some("farm"), &skeleton(i), &p).is_none()));
     }
 
     #[test]

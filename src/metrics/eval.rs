@@ -20,8 +20,8 @@ use glam::DVec3;
 use serde_json::Value;
 
 use super::report::{
-    Ci95, Common, Coverage, GroundTruth, ModelMetrics, Refused, SubsetMetrics, Timing, TransferCi95,
-    TransferMetrics,
+    Ci95, Common, Coverage, GroundTruth, ModelMetrics, Refused, SubsetMetrics, Timing,
+    TransferCi95, TransferMetrics,
 };
 use crate::dataset::build::BuildError;
 use crate::dataset::motion_shards;
@@ -387,7 +387,8 @@ pub fn model_metrics(
             Some(metrics::motion_errors(&parents, &offsets, &c.theta, pred))
         })
         .collect();
-    let of = |idx: &[usize]| -> Vec<MotionErrors> { idx.iter().filter_map(|&i| errors[i]).collect() };
+    let of =
+        |idx: &[usize]| -> Vec<MotionErrors> { idx.iter().filter_map(|&i| errors[i]).collect() };
     let entry = |members: &[usize]| {
         let (taken, left): (Vec<usize>, Vec<usize>) =
             members.iter().partition(|&&i| recon[i].is_some());

@@ -199,8 +199,18 @@ pub fn table(metrics: &MetricsFile, format: &str) -> String {
     groups.sort_by_key(|g| (g.starts_with("source "), g.clone()));
     groups.dedup();
     let header: Vec<String> = [
-        "subset", "model", "clips", "MPJPE", "per clip", "w64", "MPJPE-NT", "GeoDist", "R@1",
-        "R@3", "FID", "MPJPE on clips all took",
+        "subset",
+        "model",
+        "clips",
+        "MPJPE",
+        "per clip",
+        "w64",
+        "MPJPE-NT",
+        "GeoDist",
+        "R@1",
+        "R@3",
+        "FID",
+        "MPJPE on clips all took",
     ]
     .map(String::from)
     .to_vec();
@@ -235,9 +245,9 @@ pub fn table(metrics: &MetricsFile, format: &str) -> String {
                 num(r(0), 3),
                 num(r(2), 3),
                 num(e.fid, 3),
-                e.common.as_ref().map_or("-".into(), |c| {
-                    format!("{} ({})", num(c.mpjpe, 4), c.clips)
-                }),
+                e.common
+                    .as_ref()
+                    .map_or("-".into(), |c| format!("{} ({})", num(c.mpjpe, 4), c.clips)),
             ]);
         }
     }

@@ -31,6 +31,7 @@ class Skeleton:
     subset: str
     species: str
     name_embeddings: np.ndarray | None = None  # (J, 384) float32, of the canonical names
+    held_out: bool = False  # the build's split holds it out (skeletons.parquet `held_out`)
 
     @property
     def joints(self) -> int:
@@ -77,6 +78,7 @@ def read_skeletons(data: Path) -> dict[str, Skeleton]:
             offsets=offsets,
             subset=r["subset"],
             species=r["species"],
+            held_out=r.get("held_out") is not None,
         )
     return out
 
@@ -137,11 +139,15 @@ def attach_name_embeddings(skeletons: dict[str, Skeleton], cache: EmbeddingCache
 
 
 def skeleton_splits(skeletons: dict[str, Skeleton], clips: list[Clip]) -> dict[str, str]:
-    """Held-out skeletons: those whose clips are all in the test split. Others (skeletons of
-    train clips, and of rejected too-short files) are train."""
+    """Held-out skeletons: those the build's split holds out (its corpus or its hash, with or
+    without clips) and those whose clips are all in the test split. Others (skeletons of
+    train clips, and of other rejected too-short files) are train: OwO pretrains on them."""
     train = {c.skeleton for c in clips if c.split == "train"}
     test = {c.skeleton for c in clips if c.split == "test"}
-    return {h: ("test" if h in test and h not in train else "train") for h in skeletons}
+    return {
+        h: ("test" if s.held_out or (h in test and h not in train) else "train")
+        for h, s in skeletons.items()
+    }
 
 
 def skeleton_batch(skels: list[Skeleton]) -> dict[str, torch.Tensor]:

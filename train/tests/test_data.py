@@ -191,3 +191,17 @@ def test_balanced_sampling_gives_rare_skeletons_their_share():
     assert abs(share(0.0) - 0.1) < 0.02  # every window once per epoch: 1 clip in 10
     assert abs(share(1.0) - 0.5) < 0.05  # each skeleton its share
     assert 0.2 < share(0.5) < 0.3  # 1/sqrt(n): sqrt(3) / (sqrt(27) + sqrt(3)) = 0.25
+
+
+def test_held_out_skeletons_are_test_even_without_clips(shards):
+    skeletons, clips = shards
+    split = D.skeleton_splits(skeletons, clips)
+    held = [h for h, s in skeletons.items() if s.held_out]
+    with_clips = {c.skeleton for c in clips}
+    if not held:
+        pytest.skip("SKIPPED: this dataset holds no skeleton out")
+    assert all(split[h] == "test" for h in held)
+    train = {c.skeleton for c in clips if c.split == "train"}
+    assert not set(held) & train
+    # The dev build keeps skeletons of too-short OpenCollar files, held out with the corpus.
+    assert any(h not in with_clips for h in held)

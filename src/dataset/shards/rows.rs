@@ -66,6 +66,10 @@ pub struct SkeletonRow {
     /// `J x 384`, flattened: the MiniLM embeddings (models/text-encoder) of the canonical
     /// names; empty where the build had no text encoder (and in shards written before).
     pub name_embeddings: Vec<f32>,
+    /// Why the pipeline's split holds this skeleton out (`corpus` or `skeleton`): every clip
+    /// on it is in test, and training uses it for nothing (OwO pretraining included); null
+    /// where its clips follow their files' split.
+    pub held_out: Option<String>,
 }
 
 /// Flattened `x, y, z` floats as vectors.
@@ -292,6 +296,13 @@ pub static SKELETON: &[Col<SkeletonRow>] = &[
         ..col(
             "name_embeddings",
             Field::F32s(|r| &r.name_embeddings, |r, v| r.name_embeddings = v),
+        )
+    },
+    Col {
+        optional: true,
+        ..col(
+            "held_out",
+            Field::OptStr(|r| r.held_out.as_deref(), |r, v| r.held_out = v),
         )
     },
 ];

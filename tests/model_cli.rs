@@ -631,7 +631,12 @@ fn eval_splits_seen_and_unseen_and_sources_and_a_refused_clip_blanks_nothing() {
     }
     for s in uvu::dataset::shards::read_skeletons(&ds.join("skeletons.parquet")).unwrap() {
         let dog = s.subset == "quadruped";
-        assert_eq!(s.held_out.as_deref(), dog.then_some("corpus"), "{}", s.skeleton);
+        assert_eq!(
+            s.held_out.as_deref(),
+            dog.then_some("corpus"),
+            "{}",
+            s.skeleton
+        );
     }
     let walk = rows.iter().find(|r| r.raw_path.ends_with(WALK)).unwrap();
     let walks = rows.iter().filter(|r| r.skeleton == walk.skeleton).count();

@@ -246,10 +246,20 @@ def _rest_pose_prob(kind: str, paper: bool) -> float:
     return 0.5 if paper and kind != "zeropad" else 0.0
 
 
+def _pretext(kind: str, owo: OwOConfig) -> OwOConfig:
+    # NEC's OwO pretext is the paper's main model, Table 2 "0111": Dist., LCA and Con.,
+    # without the Offset loss. Measured on the dev benchmark at the same steps and seed
+    # against all four (models/nec-rvq6/card.md, small-nec-rvq6-owo1111): better MPJPE on
+    # every subset, seen and unseen. The evaluator and OwO alone keep all four.
+    owo.offset = kind != "nec"
+    return owo
+
+
 def _small(kind: str, name: str, qtype: str = "rvq", depth: int = 6) -> RunConfig:
     return RunConfig(
         name=name,
         kind=kind,
+        owo=_pretext(kind, OwOConfig()),
         rest_pose_prob=_rest_pose_prob(kind, paper=False),
         tat=TATConfig(codes_to_joints=True, pool_queries=8, root_head=True),
         quantizer=QuantizerConfig(type=qtype, depth=depth, codebook_size=512),
@@ -271,7 +281,7 @@ def _paper(kind: str, name: str, qtype: str = "rvq", depth: int = 6) -> RunConfi
         name=name,
         kind=kind,
         rest_pose_prob=_rest_pose_prob(kind, paper=True),
-        owo=_paper_owo(),
+        owo=_pretext(kind, _paper_owo()),
         tat=_paper_tat(),
         quantizer=QuantizerConfig(type=qtype, depth=depth, codebook_size=1024),
         evaluator=EvaluatorConfig(dim=512, hidden=256, transformer_layers=4, heads=8),
@@ -308,9 +318,9 @@ def _ablation(name: str, change) -> RunConfig:
     return cfg
 
 
-# OwO pretext 0111 (Dist., LCA, Con.; no Offset): the paper's main model, Table 2.
-NAMES["small-nec-rvq6-owo0111"] = lambda: _ablation(
-    "small-nec-rvq6-owo0111", lambda c: setattr(c.owo, "offset", False)
+# OwO pretext 1111 (Offset too): the config before small-nec-rvq6 took the paper's 0111.
+NAMES["small-nec-rvq6-owo1111"] = lambda: _ablation(
+    "small-nec-rvq6-owo1111", lambda c: setattr(c.owo, "offset", True)
 )
 NAMES["small-nec-rvq6-film"] = lambda: _ablation(
     "small-nec-rvq6-film", lambda c: setattr(c.tat, "film", True)

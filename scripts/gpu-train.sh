@@ -29,7 +29,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
-sys.path.insert(0, "train")
+sys.path[:0] = ["train", "python"]
 from necro import data as D
 from necro.labels import clip_label
 from necro.text_encoder import EmbeddingCache
@@ -69,7 +69,7 @@ mkdir -p "$run/cache" "$out"
 py="${PYTHON:-python3}"  # the machine's python3 has torch
 cp -n gpu/cache/*.npz "$run/cache/"
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader > "$out/gpu.txt" 2>&1
-PYTHONPATH=train PYTHONUNBUFFERED=1 $py -m necro.train --config "$config" \
+PYTHONPATH=train:python PYTHONUNBUFFERED=1 $py -m necro.train --config "$config" \
     --data gpu/data --out "$run" --max-minutes "${CHUNK_MINUTES:-8}" 2>&1 \
     | tr '\r' '\n' > "$out/train.log"
 rc=${PIPESTATUS[0]}

@@ -81,9 +81,7 @@ class Motion:
         """The motion at fps, as the build's resample pass does it (every m-th frame for a
         whole multiple m, else slerp); channels become root positions + 3 rotations."""
 
-def read(
-    path: str | PathLike[str], take: str | None = None, fps: float | None = None
-) -> Motion:
+def read(path: str | PathLike[str], take: str | None = None, fps: float | None = None) -> Motion:
     """Reads one take (default the first) of a .bvh, .fbx, .gltf, .glb or AMASS .npz file;
     FBX and glTF sampled at fps (default their own rate, glTF 30), an npz keeps every
     int(rate / fps)-th frame. Raises Error."""

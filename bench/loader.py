@@ -7,7 +7,9 @@ uvu.Dataset + torch's DataLoader + uvu.collate, on one dataset folder, in one pr
 DATA defaults to /work/dev-data (the dev build, pipelines/dev.toml). Both sides read the
 shards first (timed apart: "load"), then make the same batches (the train split's windows of
 64 frames, batch 32, one epoch of BucketBatches' order) with zero name embeddings (the text
-encoder is not what is measured). Prints windows/s and the ratio to train/'s loop.
+encoder is not what is measured), each twice, timing the second. Prints windows/s and the
+ratio to train/'s loop. Since train/ reads through uvu.dataset, its loop is uvu.collate
+without DataLoader (before, with its own reader: see bench/README.md).
 """
 
 import argparse
@@ -48,9 +50,12 @@ def main():
     batches = [b for e in range(a.epochs) for b in sampler.epoch(e)]
     n = sum(len(b) for b in batches)
 
-    t0 = time.perf_counter()
-    for b in batches:
-        D.motion_batch(clips, skeletons, [windows[i] for i in b])
+    for _ in range(
+        2
+    ):  # the second pass is timed (the first warms caches and allocators)
+        t0 = time.perf_counter()
+        for b in batches:
+            D.motion_batch(clips, skeletons, [windows[i] for i in b])
     base = n / (time.perf_counter() - t0)
     rows = [("train/ (necro.data.motion_batch)", load_train, base)]
 
@@ -65,9 +70,10 @@ def main():
             num_workers=w,
             collate_fn=lambda b: uvu.collate(b, "torch"),
         )
-        t0 = time.perf_counter()
-        for _ in loader:
-            pass
+        for _ in range(2):
+            t0 = time.perf_counter()
+            for _ in loader:
+                pass
         rows.append(
             (
                 f"uvu.Dataset + DataLoader, {w} workers",

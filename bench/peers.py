@@ -42,6 +42,7 @@ PYTHON_PEERS = {
     "pymotion": "upc-pymotion",
     "pybvh": "pybvh",
     "bvhio": "bvhio",
+    "uvupy": "uvu (Python)",
 }
 RUST_PEERS = {"uvu": "uvu", "bvh_anim": "bvh_anim"}
 
@@ -94,6 +95,21 @@ def parse_bvhio(path):
     import bvhio
     container = bvhio.readAsBvh(path)
     return len(container.Root.Keyframes), container
+
+
+def parse_uvupy(path):
+    """uvu's Python module (python/): uvu.read(path), the Rust reader, values in a numpy
+    array (frames x channels, float64)."""
+    import uvu
+    motion = uvu.read(path)
+    return motion.frames, motion
+
+
+def fk_uvupy(motion):
+    """uvu's Python module: world_positions() (Euler -> quaternions and FK in Rust, into a
+    frames x joints x 3 numpy array)."""
+    world = motion.world_positions()
+    return int(world.shape[0] * world.shape[1])
 
 
 def fk_pymotion(motion):
@@ -155,6 +171,7 @@ PEER_MODULES = {
     "pymotion": ["pymotion.io.bvh", "pymotion.ops.skeleton"],
     "pybvh": ["pybvh"],
     "bvhio": ["bvhio"],
+    "uvupy": ["uvu", "uvu._uvu"],
 }
 
 # peer -> (parse, untimed FK preparation, FK); FK is None where a peer has none.
@@ -163,6 +180,7 @@ WORKERS = {
     "pymotion": (parse_pymotion, no_prepare, fk_pymotion),
     "pybvh": (parse_pybvh, prepare_pybvh, fk_pybvh),
     "bvhio": (parse_bvhio, prepare_bvhio, fk_bvhio),
+    "uvupy": (parse_uvupy, no_prepare, fk_uvupy),
 }
 
 
@@ -284,6 +302,51 @@ def totals(records, only=None):
         "fk_joint_frames": sum(r["fk_joint_frames"] for r in fk),
         "fk_seconds": sum(r["fk_seconds"] for r in fk),
     }
+
+
+def pairwise(per_peer, ours="uvupy"):
+    """uvu's Python module against each other Python peer on the files both parsed (and
+    both ran FK on): each side's parse MB/s and FK joint-frames/s, and ours / theirs."""
+    if ours not in per_peer:
+        return []
+    out = []
+    for peer, records in per_peer.items():
+        if peer == ours:
+            continue
+        both = {r["file"] for r in records if r["ok"]} & {
+            r["file"] for r in per_peer[ours] if r["ok"]}
+        a, b = totals(per_peer[ours], only=both), totals(records, only=both)
+        fk_both = {r["file"] for r in records if "fk_seconds" in r} & {
+            r["file"] for r in per_peer[ours] if "fk_seconds" in r}
+        fa, fb = totals(per_peer[ours], only=fk_both), totals(records, only=fk_both)
+        row = {"peer": PYTHON_PEERS[peer], "files": len(both),
+               "mb_s": rate(a["bytes"] / 1e6, a["seconds"]),
+               "peer_mb_s": rate(b["bytes"] / 1e6, b["seconds"]),
+               "fk_files": len(fk_both),
+               "fk_mjf_s": rate(fa["fk_joint_frames"] / 1e6, fa["fk_seconds"]),
+               "peer_fk_mjf_s": rate(fb["fk_joint_frames"] / 1e6, fb["fk_seconds"])}
+        row["parse_x"] = row["mb_s"] / row["peer_mb_s"] if both and row["peer_mb_s"] else None
+        row["fk_x"] = (row["fk_mjf_s"] / row["peer_fk_mjf_s"]
+                       if fk_both and row["peer_fk_mjf_s"] else None)
+        out.append(row)
+    return out
+
+
+def print_pairwise(rows):
+    """The table of pairwise()."""
+    if not rows:
+        return
+    print()
+    print("uvu (Python) against each Python peer, on the files both parsed (FK: both ran it):")
+    cells = [["peer", "files", "uvu MB/s", "peer MB/s", "x parse", "FK files", "uvu MJF/s",
+              "peer MJF/s", "x FK"]]
+    for r in rows:
+        cells.append([r["peer"], str(r["files"]), fmt(r["mb_s"]), fmt(r["peer_mb_s"]),
+                      fmt(r["parse_x"]), str(r["fk_files"]), fmt(r["fk_mjf_s"]),
+                      fmt(r["peer_fk_mjf_s"]), fmt(r["fk_x"])])
+    widths = [max(len(c[i]) for c in cells) for i in range(len(cells[0]))]
+    for c in cells:
+        print("  ".join(x.rjust(w) for x, w in zip(c, widths)))
 
 
 def failures(records):
@@ -482,13 +545,14 @@ def main(argv):
         print(json.dumps({
             "repeat": args.repeat, "load_average": load, "files": files,
             "common_files": common,
-            "rows": rows, "rust": rust_raw,
+            "rows": rows, "rust": rust_raw, "uvu_python_pairwise": pairwise(per_peer),
             "python": {PYTHON_PEERS[p]: {"totals": totals(per_peer[p]),
                                           "failures": failures(per_peer[p]),
                                           "per_file": per_peer[p]} for p in peers},
         }, indent=2))
     else:
         print_table(rows, len(files), len(common), args.repeat, args.bvhio_fk_frames, load)
+        print_pairwise(pairwise(per_peer))
         for peer in peers:
             for path, why in failures(per_peer[peer]).items():
                 print(f"failed {PYTHON_PEERS[peer]}: {path}: {why}")

@@ -171,6 +171,53 @@ impl Skeleton {
     pub fn diameter(&self) -> f64 {
         diameter(&self.parents, &self.offsets)
     }
+
+    /// Sets to 0 every OFFSET component that a position channel replaces. The motion is
+    /// the same (CONTRACTS.md: the channel replaces that component), and readers that add
+    /// the channel to the offset instead (three.js's BVHLoader) then read it alike.
+    pub fn zero_replaced_offsets(&mut self) {
+        for (offset, channels) in self.offsets.iter_mut().zip(&self.channels) {
+            for c in channels.iter().filter(|c| !c.is_rotation()) {
+                offset[c.axis().index()] = 0.0;
+            }
+        }
+    }
+}
+
+/// `names` with every character that common readers treat as a separator or cannot bind
+/// (anything but ASCII letters, digits, `_` and `-`; three.js splits animation paths at
+/// `:`, `.`, `/`, `[` and `]`) replaced by `_`, and a `_2`, `_3`, ... suffix where that
+/// makes two names equal.
+#[must_use]
+pub fn safe_names(names: &[String]) -> Vec<String> {
+    let mut seen = std::collections::HashSet::new();
+    names
+        .iter()
+        .map(|name| {
+            let base: String = name
+                .chars()
+                .map(|c| {
+                    if c.is_ascii_alphanumeric() || c == '-' {
+                        c
+                    } else {
+                        '_'
+                    }
+                })
+                .collect();
+            let base = if base.is_empty() {
+                "joint".to_string()
+            } else {
+                base
+            };
+            let mut out = base.clone();
+            let mut k = 2;
+            while !seen.insert(out.clone()) {
+                out = format!("{base}_{k}");
+                k += 1;
+            }
+            out
+        })
+        .collect()
 }
 
 /// The longest root-to-leaf path over joints, summing the offset lengths of the non-root

@@ -344,3 +344,132 @@ fn the_subset_rule_gives_every_labelled_skeleton_its_label() {
         unknown.len()
     );
 }
+
+/// The npm modules of tests/glb_check.mjs (gltf-validator, three), installed once under
+/// the cargo target folder; None (the caller skips, saying so) without node and npm,
+/// except under CI, which has them.
+fn glb_check_modules() -> Option<PathBuf> {
+    let prefix = Path::new(env!("CARGO_TARGET_TMPDIR")).join("npm-glb");
+    let has = |tool: &str| {
+        Command::new(tool)
+            .arg("--version")
+            .output()
+            .is_ok_and(|o| o.status.success())
+    };
+    if !(has("node") && has("npm")) {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI must have node and npm"
+        );
+        eprintln!("SKIPPED: no node and npm: the Khronos validator and three.js checks");
+        return None;
+    }
+    if !prefix.join("node_modules/three/package.json").exists() {
+        let out = Command::new("npm")
+            .args(["install", "--no-audit", "--no-fund", "--prefix"])
+            .arg(&prefix)
+            .args(["gltf-validator@2.0.0-dev.3.10", "three@0.187.0"])
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "npm install: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    Some(prefix)
+}
+
+/// tests/glb_check.mjs MODE over `files`: one JSON object per file.
+fn glb_check(modules: &Path, mode: &str, files: &[&Path]) -> Vec<serde_json::Value> {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/glb_check.mjs");
+    let out = Command::new("node")
+        .arg(script)
+        .arg(mode)
+        .args(files)
+        .env("UVU_NPM", modules)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8(out.stdout).unwrap();
+    text.lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+fn worst_distance(a: &[DVec3], b: &[DVec3]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    a.iter()
+        .zip(b)
+        .map(|(p, q)| p.distance(*q))
+        .fold(0.0, f64::max)
+}
+
+/// GLB export: every test clip of the dev build as GLB reads back through uvu's glTF reader
+/// to the same world positions (1e-5 diameter units); the Khronos glTF validator reports no
+/// error on any; three.js's GLTFLoader, playing the animation, gives the same world
+/// positions on every 25th.
+#[test]
+fn test_clips_as_glb_read_back_alike_in_uvu_the_khronos_validator_and_three_js() {
+    let Some((dir, _)) = dev_build() else {
+        return;
+    };
+    let skeletons = common::skeletons(dir.path());
+    let out = tempfile::tempdir().unwrap();
+    let mut exported = Vec::new();
+    for row in common::motions(dir.path())
+        .iter()
+        .filter(|r| r.split == "test")
+    {
+        let m = clip_motion(row, &skeletons[&row.skeleton], false);
+        let glb = uvu::ingest::glb::to_glb(&m, Some(&row.id));
+        let path = out.path().join(format!("{}.glb", exported.len()));
+        std::fs::write(&path, &glb).unwrap();
+        let takes = uvu::ingest::read_bytes(&path, &glb, Some(m.fps())).unwrap();
+        let back = &takes[0].motion;
+        assert_eq!(
+            (back.frames, &back.skeleton.names),
+            (m.frames, &m.skeleton.names)
+        );
+        let worst = worst_distance(&back.world().1, &m.world().1);
+        assert!(worst < 1e-5, "{}: {worst} diameters apart", row.id);
+        exported.push((path, m));
+    }
+    assert!(exported.len() > 200, "{} test clips", exported.len());
+    let Some(modules) = glb_check_modules() else {
+        return;
+    };
+    let files: Vec<&Path> = exported.iter().map(|(p, _)| p.as_path()).collect();
+    for report in glb_check(&modules, "validate", &files) {
+        assert_eq!(report["errors"], 0, "{report}");
+    }
+    let some: Vec<&(PathBuf, uvu::Motion)> = exported.iter().step_by(25).collect();
+    let files: Vec<&Path> = some.iter().map(|(p, _)| p.as_path()).collect();
+    for (report, (path, m)) in glb_check(&modules, "three", &files).iter().zip(&some) {
+        let frames = report["frames"].as_array().unwrap();
+        assert_eq!(frames.len(), m.frames, "{}", path.display());
+        let three: Vec<DVec3> = frames
+            .iter()
+            .flat_map(|f| f.as_array().unwrap().iter())
+            .map(|p| {
+                let v: Vec<f64> = p
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|x| x.as_f64().unwrap())
+                    .collect();
+                DVec3::new(v[0], v[1], v[2])
+            })
+            .collect();
+        let worst = worst_distance(&three, &m.world().1);
+        assert!(
+            worst < 1e-5,
+            "{}: three.js is {worst} diameters off",
+            path.display()
+        );
+    }
+}

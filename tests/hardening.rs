@@ -150,9 +150,13 @@ fn dash_is_stdout_and_existing_outputs_need_force() {
 fn an_extension_the_command_cannot_write_is_an_error() {
     let dir = tempfile::tempdir().unwrap();
     let walk = sample(WALK);
-    for ext in ["glb", "fbx", "txt"] {
+    for ext in ["fbx", "gltf", "txt"] {
         let out = dir.path().join(format!("x.{ext}"));
-        fails(&["convert", &walk, "-o", s(&out)], 1, &["writes .bvh"]);
+        fails(
+            &["convert", &walk, "-o", s(&out)],
+            1,
+            &["writes .bvh, .glb"],
+        );
         assert!(!out.exists());
     }
     let missing = dir.path().join("no/such/x.bvh");

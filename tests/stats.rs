@@ -92,6 +92,74 @@ fn build_stats_and_export_on_the_samples() {
     assert!(String::from_utf8_lossy(&bad.stderr).contains("no clip \"nope\""));
 }
 
+/// Issue 21: exports every reader reads alike. `-o OUT.glb` is glTF binary (uvu reads it
+/// back to the same world positions); the exported root's OFFSET is 0 0 0 (its position
+/// channels carry it, so readers that add them to the OFFSET, as three.js's BVHLoader does,
+/// agree); `--names safe` leaves no separator character in a name.
+#[test]
+fn exports_as_glb_with_a_zero_root_offset_and_safe_names() {
+    let dir = tempfile::tempdir().unwrap();
+    let ds = dir.path().join("ds");
+    build_samples(&ds);
+    let ds = ds.to_str().unwrap();
+    let clip = "bvh/cmu_02_01_walk#0";
+    let (bvh, glb) = (dir.path().join("c.bvh"), dir.path().join("c.glb"));
+    uvu(&[
+        "export",
+        "--data",
+        ds,
+        "--clip",
+        clip,
+        "-o",
+        bvh.to_str().unwrap(),
+    ]);
+    uvu(&[
+        "export",
+        "--data",
+        ds,
+        "--clip",
+        clip,
+        "-o",
+        glb.to_str().unwrap(),
+    ]);
+    let text = std::fs::read_to_string(&bvh).unwrap();
+    let root = text
+        .lines()
+        .find(|l| l.trim_start().starts_with("OFFSET"))
+        .unwrap();
+    assert_eq!(root.trim(), "OFFSET 0 0 0");
+    assert_eq!(&std::fs::read(&glb).unwrap()[..4], b"glTF");
+    let read = |p: &Path| uvu::ingest::read_path(p, None).unwrap().remove(0).motion;
+    let (a, b) = (read(&bvh), read(&glb));
+    assert_eq!((a.frames, &a.skeleton.names), (b.frames, &b.skeleton.names));
+    let worst = a
+        .world()
+        .1
+        .iter()
+        .zip(&b.world().1)
+        .map(|(p, q)| p.distance(*q))
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-5, "{worst}");
+    assert_eq!(
+        uvu::ingest::read_path(&glb, None).unwrap()[0]
+            .name
+            .as_deref(),
+        Some(clip)
+    );
+
+    let names = ["mixamorig:Hips", "a.b", "a_b", "Left Arm[1]/x"].map(String::from);
+    assert_eq!(
+        uvu::skeleton::safe_names(&names),
+        ["mixamorig_Hips", "a_b", "a_b_2", "Left_Arm_1__x"]
+    );
+    let safe = dir.path().join("safe.bvh");
+    let args = [
+        "export", "--data", ds, "--clip", clip, "--names", "safe", "-o",
+    ];
+    uvu(&[&args[..], &[safe.to_str().unwrap()]].concat());
+    assert_eq!(read(&safe).skeleton.names, a.skeleton.names); // CMU's names are safe already
+}
+
 #[test]
 fn a_rerun_resumes_and_gives_the_same_files() {
     let dir = tempfile::tempdir().unwrap();

@@ -12,11 +12,11 @@ use numpy::{
 use pyo3::create_exception;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyBytes, PyDict};
 use uvu::clean::config::LoadedPipeline;
 use uvu::clean::{self, Clip, Context};
 use uvu::features::{self, Theta};
-use uvu::ingest::{self, Format, Take, bvh};
+use uvu::ingest::{self, Format, Take, bvh, glb};
 use uvu::skeleton::Skeleton;
 
 create_exception!(
@@ -291,11 +291,34 @@ impl Motion {
         Ok(bvh::to_string(&self.core(py)?))
     }
 
-    /// Writes the motion as a BVH file (see to_bvh); refuses to write over anything but a
-    /// regular file.
+    /// The motion as a GLB file (binary glTF 2.0): the joints as a skinned node hierarchy,
+    /// one animation (named as the take) with a rotation channel per joint and a
+    /// translation channel per joint with position channels, float32.
+    fn to_glb<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
+        let glb = glb::to_glb(&self.core(py)?, self.take.as_deref());
+        Ok(PyBytes::new(py, &glb))
+    }
+
+    /// Writes the motion to `path` in the format of its extension: .bvh (to_bvh) or .glb
+    /// (to_glb); never over anything but a regular file.
     fn write(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
-        let text = self.to_bvh(py)?;
-        uvu::fsio::write_atomic(&path, text.as_bytes()).map_err(error)
+        let ext = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .unwrap_or("")
+            .to_ascii_lowercase();
+        let bytes = match ext.as_str() {
+            "bvh" => self.to_bvh(py)?.into_bytes(),
+            "glb" => glb::to_glb(&self.core(py)?, self.take.as_deref()),
+            _ => {
+                return Err(error(format!(
+                    "{}: write makes .bvh or .glb files, not {:?}",
+                    path.display(),
+                    ext
+                )));
+            }
+        };
+        uvu::fsio::write_atomic(&path, &bytes).map_err(error)
     }
 
     /// The motion at `fps` frames per second, as the build's resample pass does it: every

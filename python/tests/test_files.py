@@ -105,6 +105,17 @@ def test_write_round_trips_bit_for_bit_and_refuses_special_files(tmp_path):
         m.write(tmp_path / "fifo.bvh")
 
 
+def test_write_glb_reads_back_to_the_same_world_positions(tmp_path):
+    m = uvu.read(CMU)
+    m.write(tmp_path / "a.glb")
+    assert (tmp_path / "a.glb").read_bytes()[:4] == b"glTF" == m.to_glb()[:4]
+    back = uvu.read(tmp_path / "a.glb", fps=m.fps)
+    assert back.names == m.names and back.frames == m.frames
+    assert np.abs(back.world_positions() - m.world_positions()).max() < 1e-5 * m.diameter
+    with pytest.raises(uvu.Error, match="makes .bvh or .glb"):
+        m.write(tmp_path / "a.fbx")
+
+
 def test_local_rotations_match_scipy_on_the_channel_orders(corpus_files):
     for f in [p for p in corpus_files if p.suffix.lower() == ".bvh"][::25]:
         m = uvu.read(f)

@@ -75,8 +75,13 @@ class Motion:
         """The motion theta (T, J, 9) describes on skeleton's joints, names and offsets."""
     def to_bvh(self) -> str:
         """BVH text: the same hierarchy, names, channels and values (bit-exact round trip)."""
+    def to_glb(self) -> bytes:
+        """GLB (binary glTF 2.0): the joints as a skinned node hierarchy, one animation (named
+        as the take) with rotation keys per joint and translation keys where a joint has
+        position channels, float32."""
     def write(self, path: str | PathLike[str]) -> None:
-        """Writes to_bvh() to path; never over anything but a regular file."""
+        """Writes to_bvh() or to_glb() by path's extension (.bvh, .glb); never over anything
+        but a regular file."""
     def resample(self, fps: float) -> Motion:
         """The motion at fps, as the build's resample pass does it (every m-th frame for a
         whole multiple m, else slerp); channels become root positions + 3 rotations."""

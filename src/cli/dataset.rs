@@ -8,7 +8,7 @@ use uvu::clean::config::LoadedPipeline;
 use uvu::dataset::build::{self, BuildOptions, Summary};
 use uvu::dataset::{Cell, Table};
 
-use super::{Bar, bvh_output, write_bvh};
+use super::{Bar, motion_output, write_motion};
 
 /// The raw sources `uvu build` reads (the first part of every clip id).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -154,22 +154,46 @@ pub struct ExportArgs {
     /// The clip id, e.g. `bvh/cmu/02_01#0`.
     #[arg(long)]
     pub clip: String,
-    /// The BVH file to write (- for stdout).
+    /// The file to write: .bvh, or .glb (glTF binary: a skinned node hierarchy and one
+    /// animation); - for BVH on stdout.
     #[arg(short = 'o', long = "output")]
     pub output: PathBuf,
     /// Replace the output file if it exists.
     #[arg(long)]
     pub force: bool,
-    /// Use the canonical joint names instead of the raw ones.
-    #[arg(long)]
+    /// Joint names: raw (as in the source file), canonical (the names pass's), or safe
+    /// (raw, with every character but letters, digits, `_` and `-` made `_`: three.js
+    /// splits names at `:` and `.`, so `mixamorig:Hips` would stay still there).
+    #[arg(long, value_enum, default_value_t = Names::Raw)]
+    pub names: Names,
+    /// The same as --names canonical.
+    #[arg(long, conflicts_with = "names")]
     pub canonical_names: bool,
 }
 
-/// `uvu export`.
+/// The joint names `uvu export` writes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Names {
+    Raw,
+    Canonical,
+    Safe,
+}
+
+/// `uvu export`: the clip in diameter units, its root's OFFSET components zero where its
+/// position channels replace them (so BVH readers that add the two read it alike).
 pub fn export(a: &ExportArgs) -> Result<()> {
-    let output = bvh_output(&a.output, a.force)?;
-    let motion = uvu::dataset::export_clip(&a.data, &a.clip, a.canonical_names)?;
-    write_bvh(&motion, &output)
+    let output = motion_output(&a.output, a.force)?;
+    let names = if a.canonical_names {
+        Names::Canonical
+    } else {
+        a.names
+    };
+    let mut motion = uvu::dataset::export_clip(&a.data, &a.clip, names == Names::Canonical)?;
+    if names == Names::Safe {
+        motion.skeleton.names = uvu::skeleton::safe_names(&motion.skeleton.names);
+    }
+    motion.skeleton.zero_replaced_offsets();
+    write_motion(&motion, Some(&a.clip), &output)
 }
 
 #[derive(clap::Args)]

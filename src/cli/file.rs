@@ -7,7 +7,7 @@ use anyhow::{Result, bail};
 use serde_json::json;
 use uvu::ingest::{self, Format, Take};
 
-use super::{bvh_output, write_bvh};
+use super::{motion_output, write_motion};
 
 #[derive(clap::Args)]
 pub struct InfoArgs {
@@ -25,7 +25,8 @@ pub struct InfoArgs {
 pub struct ConvertArgs {
     /// The file to read (.bvh, .fbx, .gltf, .glb, or an AMASS .npz).
     pub input: PathBuf,
-    /// The BVH file to write (- for stdout).
+    /// The file to write: .bvh, or .glb (glTF binary: a skinned node hierarchy and one
+    /// animation); - for BVH on stdout.
     #[arg(short = 'o', long = "output")]
     pub output: PathBuf,
     /// Replace the output file if it exists.
@@ -150,10 +151,10 @@ pub fn info(a: &InfoArgs) -> Result<()> {
 /// `uvu convert`.
 pub fn convert(a: &ConvertArgs) -> Result<()> {
     let input = a.input.as_path();
-    let output = bvh_output(&a.output, a.force)?;
+    let output = motion_output(&a.output, a.force)?;
     let (takes, chosen) = read(input, a.fps, a.take.as_deref())?;
     let file = &takes[chosen];
-    write_bvh(&file.motion, &output)?;
+    write_motion(&file.motion, file.name.as_deref(), &output)?;
     for w in &file.warnings {
         eprintln!("warning: {}: {w}", input.display());
     }

@@ -54,8 +54,8 @@ impl Progress for Bar {
 }
 
 /// `-o FILE` of a command that writes BVH, checked ([`Output::check`]).
-pub fn bvh_output(path: &std::path::Path, force: bool) -> Result<Output> {
-    Ok(Output::check(path, &["bvh"], force)?)
+pub fn motion_output(path: &std::path::Path, force: bool) -> Result<Output> {
+    Ok(Output::check(path, &["bvh", "glb"], force)?)
 }
 
 /// `-o FILE` of a command that writes JSON, checked ([`Output::check`]).
@@ -63,9 +63,17 @@ pub fn json_output(path: &std::path::Path, force: bool) -> Result<Output> {
     Ok(Output::check(path, &["json"], force)?)
 }
 
-/// Writes `motion` as BVH.
-pub fn write_bvh(motion: &uvu::Motion, output: &Output) -> Result<()> {
-    Ok(output.write(bvh::to_string(motion).as_bytes())?)
+/// Writes `motion` in the format of the output's extension: GLB for `.glb` (its animation
+/// named `take`), else BVH.
+pub fn write_motion(motion: &uvu::Motion, take: Option<&str>, output: &Output) -> Result<()> {
+    let glb = matches!(output, Output::File(p)
+        if p.extension().is_some_and(|e| e.eq_ignore_ascii_case("glb")));
+    let bytes = if glb {
+        uvu::ingest::glb::to_glb(motion, take)
+    } else {
+        bvh::to_string(motion).into_bytes()
+    };
+    Ok(output.write(&bytes)?)
 }
 
 /// Writes `value` as pretty JSON.

@@ -11,7 +11,7 @@ use uvu::model::{Evaluator, ModelInfo, TextEncoder, Tokenizer, text};
 use uvu::progress::Progress;
 use uvu::tokenize::{self, CodesFile, Prepared};
 
-use super::{Bar, bvh_output, json_output, write_bvh, write_json};
+use super::{Bar, json_output, motion_output, write_json, write_motion};
 
 /// The clips `uvu eval` takes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -98,7 +98,7 @@ pub struct DecodeArgs {
     /// The take of --skeleton to read; default: the first.
     #[arg(long, value_name = "NAME")]
     pub take: Option<String>,
-    /// The BVH file to write.
+    /// The file to write: .bvh, or .glb (glTF binary); - for BVH on stdout.
     #[command(flatten)]
     pub output: OutputArgs,
     #[command(flatten)]
@@ -118,7 +118,7 @@ pub struct TransferArgs {
     /// The take of TARGET to read; default: the first.
     #[arg(long, value_name = "NAME")]
     pub to_take: Option<String>,
-    /// The BVH file to write.
+    /// The file to write: .bvh, or .glb (glTF binary); - for BVH on stdout.
     #[command(flatten)]
     pub output: OutputArgs,
     #[command(flatten)]
@@ -132,7 +132,7 @@ pub struct ReconstructArgs {
     /// The take to read; default: the first.
     #[arg(long, value_name = "NAME")]
     pub take: Option<String>,
-    /// The BVH file to write.
+    /// The file to write: .bvh, or .glb (glTF binary); - for BVH on stdout.
     #[command(flatten)]
     pub output: OutputArgs,
     #[command(flatten)]
@@ -244,20 +244,24 @@ pub fn tokenize(a: &TokenizeArgs) -> Result<()> {
 /// `uvu decode`.
 pub fn decode(a: &DecodeArgs) -> Result<()> {
     let args = &a.model;
-    let output = bvh_output(&a.output.output, a.output.force)?;
+    let output = motion_output(&a.output.output, a.output.force)?;
     let codes = CodesFile::load(&a.codes)?;
     let target = Input::target(&a.skeleton, a.take.as_deref())?;
     let mut model = args.load()?;
     tokenize::check_codes(&model, &codes).with_context(|| a.codes.display().to_string())?;
     let target = target.prepare(&mut text_encoder(args.threads)?)?;
     let theta = tokenize::decode(&mut model, &codes, &target)?;
-    write_bvh(&tokenize::motion_on(&target, &theta, codes.fps), &output)
+    write_motion(
+        &tokenize::motion_on(&target, &theta, codes.fps),
+        None,
+        &output,
+    )
 }
 
 /// `uvu transfer`.
 pub fn transfer(a: &TransferArgs) -> Result<()> {
     let args = &a.model;
-    let output = bvh_output(&a.output.output, a.output.force)?;
+    let output = motion_output(&a.output.output, a.output.force)?;
     let source = Input::read(&a.src, a.take.as_deref())?;
     let target = Input::target(&a.to, a.to_take.as_deref())?;
     let mut model = args.load()?;
@@ -266,13 +270,17 @@ pub fn transfer(a: &TransferArgs) -> Result<()> {
     let target = target.prepare(&mut text)?;
     let codes = tokenize::tokenize(&mut model, &source)?;
     let theta = tokenize::decode(&mut model, &codes, &target)?;
-    write_bvh(&tokenize::motion_on(&target, &theta, codes.fps), &output)
+    write_motion(
+        &tokenize::motion_on(&target, &theta, codes.fps),
+        None,
+        &output,
+    )
 }
 
 /// `uvu reconstruct`.
 pub fn reconstruct(a: &ReconstructArgs) -> Result<()> {
     let (input, args, as_json) = (&a.input, &a.model, a.json);
-    let output = bvh_output(&a.output.output, a.output.force)?;
+    let output = motion_output(&a.output.output, a.output.force)?;
     if as_json && output == uvu::fsio::Output::Stdout {
         bail!("--json and -o - both print on stdout: give -o a file");
     }
@@ -280,7 +288,11 @@ pub fn reconstruct(a: &ReconstructArgs) -> Result<()> {
     let mut model = args.load()?;
     let p = read.prepare(&mut text_encoder(args.threads)?)?;
     let (theta, e) = tokenize::reconstruct(&mut model, &p)?;
-    write_bvh(&tokenize::motion_on(&p, &theta, p.clip.fps()), &output)?;
+    write_motion(
+        &tokenize::motion_on(&p, &theta, p.clip.fps()),
+        None,
+        &output,
+    )?;
     if as_json {
         let v = json!({"model": model.info.name, "frames": p.theta.frames,
             "mpjpe": e.mpjpe, "mpjpe_nt": e.mpjpe_nt, "geodist_deg": e.geodist_deg});

@@ -9,6 +9,7 @@ pub mod amass;
 pub mod bvh;
 pub mod curve;
 pub mod fbx;
+pub mod glb;
 pub mod gltf;
 pub mod humanml3d;
 pub mod scene;

@@ -86,8 +86,11 @@ fn split_rotation(m: DMat3) -> (DQuat, f64, bool) {
 pub const MAX_FRAMES: usize = 1_000_000;
 
 /// The frames that sample `start..=stop` seconds at `fps`, refused over [`MAX_FRAMES`].
+/// A key time within two float32 steps of a frame counts as on it: glTF stores times as
+/// float32, so the last key of a clip written at exact frame times lands a hair early.
 pub fn frame_count(start: f64, stop: f64, fps: f64) -> Result<usize, String> {
-    let frames = ((stop - start) * fps + 1e-6).floor() + 1.0;
+    let slack = 1e-6_f64.max((start.abs() + stop.abs()) * fps * 2.0 * f64::from(f32::EPSILON));
+    let frames = ((stop - start) * fps + slack).floor() + 1.0;
     if !(frames.is_finite() && frames <= MAX_FRAMES as f64) {
         return Err(format!(
             "{:.3} s of animation at {fps} fps is {frames} frames, over the cap of {MAX_FRAMES}",

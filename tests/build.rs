@@ -445,7 +445,11 @@ fn test_clips_as_glb_read_back_alike_in_uvu_the_khronos_validator_and_three_js()
     };
     let files: Vec<&Path> = exported.iter().map(|(p, _)| p.as_path()).collect();
     for report in glb_check(&modules, "validate", &files) {
-        assert_eq!((&report["errors"], &report["warnings"]), (&0.into(), &0.into()), "{report}");
+        assert_eq!(
+            (&report["errors"], &report["warnings"]),
+            (&0.into(), &0.into()),
+            "{report}"
+        );
     }
     let some: Vec<&(PathBuf, uvu::Motion)> = exported.iter().step_by(25).collect();
     let files: Vec<&Path> = some.iter().map(|(p, _)| p.as_path()).collect();

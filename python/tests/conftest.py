@@ -12,6 +12,10 @@ from pathlib import Path
 
 import pytest
 
+# Hugging Face `datasets` (test_hub.py) reads local folders only: nothing is downloaded.
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+os.environ.setdefault("HF_DATASETS_OFFLINE", "1")
+
 REPO = Path(__file__).resolve().parents[2]
 CORPUS = REPO.parent / "shared" / "data"
 UVU = REPO / "target" / "debug" / "uvu"

@@ -155,6 +155,10 @@ pub struct Label {
     /// `uvu eval` reports per source and `split.holdout_sources` names.
     #[serde(default)]
     pub corpus: Option<String>,
+    /// The terms of the files under the prefix, as their source states them (the dataset
+    /// card lists them).
+    #[serde(default)]
+    pub license: Option<String>,
 }
 
 impl Default for Label {
@@ -166,6 +170,7 @@ impl Default for Label {
             subset: "other".into(),
             species: "unknown".into(),
             corpus: None,
+            license: None,
         }
     }
 }
@@ -330,6 +335,21 @@ impl Pipeline {
             }
         }
         Ok(())
+    }
+
+    /// The licenses its labels state: corpus (else path prefix, else `all files`) -> terms.
+    #[must_use]
+    pub fn licenses(&self) -> std::collections::BTreeMap<String, String> {
+        self.labels
+            .iter()
+            .filter_map(|l| {
+                let key = l.corpus.clone().unwrap_or_else(|| match l.prefix.as_str() {
+                    "" => "all files".into(),
+                    p => p.into(),
+                });
+                Some((key, l.license.clone()?))
+            })
+            .collect()
     }
 
     /// The label of a file by its path relative to `--input` (`/`-separated).

@@ -129,13 +129,7 @@ pub fn augment(
             }
         }
         summary.clips += motions.len();
-        let name = path
-            .file_name()
-            .expect("a shard file")
-            .to_string_lossy()
-            .into_owned();
-        shards::write_motions(&out.join(&name), &motions)?;
-        written.push(name);
+        super::write_split_shards(out, motions, &mut written)?;
     }
     crate::dataset::build::remove_stale_shards(out, &written)?;
     rejects.sort();
@@ -153,9 +147,11 @@ pub fn augment(
             topology: opts.topology,
             seed: opts.seed,
         }),
+        licenses: source.licenses.clone(),
         ..Manifest::of(&summary, source.source, source.pipeline, written, counts)
     };
     write_json(&out.join("manifest.json"), &manifest)?;
+    super::card::write(out, &manifest)?;
     summary.seconds = started.elapsed().as_secs_f64();
     Ok(summary)
 }

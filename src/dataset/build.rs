@@ -219,6 +219,9 @@ struct BuildInfo {
     chunks: usize,
     chunk_files: usize,
     shard: Option<(usize, usize)>,
+    /// The pipeline labels' licenses (the manifest and dataset card carry them).
+    #[serde(default)]
+    licenses: std::collections::BTreeMap<String, String>,
 }
 
 /// The file extensions a source kind reads (ASCII case-insensitive).
@@ -311,6 +314,7 @@ pub fn build(opts: &BuildOptions, progress: &dyn Progress) -> Result<Summary, Bu
         chunks,
         chunk_files: size,
         shard: opts.shard,
+        licenses: opts.pipeline.pipeline.licenses(),
     };
     write_json(&opts.out.join("build.json"), &info)?;
     progress.set_total(
@@ -547,7 +551,7 @@ fn merge_with(
         ..Summary::default()
     };
     let mut written = Vec::new();
-    for (k, dir) in sources.iter().enumerate() {
+    for dir in &sources {
         let dir = dir.as_ref().expect("checked above");
         let done: ChunkDone = read_json(&dir.join("done.json"))?;
         summary.tail_frames_dropped += done.tail_frames_dropped;
@@ -561,9 +565,7 @@ fn merge_with(
         }
         let rows = shards::read_motions(&dir.join("motions.parquet"))?;
         let kept = dedupe.keep(rows, &mut summary, &mut rejects);
-        let name = format!("motions-{k:05}.parquet");
-        shards::write_motions(&out.join(&name), &kept)?;
-        written.push(name);
+        super::write_split_shards(out, kept, &mut written)?;
         for s in shards::read_skeletons(&dir.join("skeletons.parquet"))? {
             skeletons.entry(s.skeleton.clone()).or_insert(s);
         }
@@ -592,6 +594,7 @@ fn merge_with(
         tail_frames_dropped: Some(summary.tail_frames_dropped),
         unmapped_names: Some(summary.unmapped_names.clone()),
         nearest_names: Some(summary.nearest_names.clone()),
+        licenses: Some(first.licenses.clone()).filter(|l| !l.is_empty()),
         ..Manifest::of(
             &summary,
             first.source.clone(),
@@ -601,6 +604,7 @@ fn merge_with(
         )
     };
     write_json(&out.join("manifest.json"), &manifest)?;
+    super::card::write(out, &manifest)?;
     summary.seconds = started.elapsed().as_secs_f64();
     Ok(summary)
 }

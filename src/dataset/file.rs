@@ -412,6 +412,7 @@ mod tests {
                 .into(),
                 species: (*s).into(),
                 corpus: None,
+                license: None,
             })
             .collect();
         for subset in ["quadruped", "flying"] {

@@ -55,9 +55,7 @@ pub fn join(data: &[PathBuf], out: &Path, force: bool) -> Result<Summary, BuildE
                     )));
                 }
             }
-            let name = format!("motions-{:05}.parquet", written.len());
-            shards::write_motions(&out.join(&name), &kept)?;
-            written.push(name);
+            super::write_split_shards(out, kept, &mut written)?;
         }
         for s in shards::read_skeletons(&d.join("skeletons.parquet"))? {
             skeletons.entry(s.skeleton.clone()).or_insert(s);
@@ -84,6 +82,14 @@ pub fn join(data: &[PathBuf], out: &Path, force: bool) -> Result<Summary, BuildE
     };
     let manifest = Manifest {
         joined: Some(data.iter().map(|d| d.display().to_string()).collect()),
+        licenses: Some(
+            manifests
+                .iter()
+                .filter_map(|m| m.licenses.clone())
+                .flatten()
+                .collect(),
+        )
+        .filter(|l: &std::collections::BTreeMap<String, String>| !l.is_empty()),
         ..Manifest::of(
             &summary,
             unique(|m| m.source.clone()).join("+"),
@@ -93,6 +99,7 @@ pub fn join(data: &[PathBuf], out: &Path, force: bool) -> Result<Summary, BuildE
         )
     };
     write_json(&out.join("manifest.json"), &manifest)?;
+    super::card::write(out, &manifest)?;
     summary.seconds = started.elapsed().as_secs_f64();
     Ok(summary)
 }

@@ -30,8 +30,12 @@ pub struct Manifest {
     pub skeletons: usize,
     pub frames: u64,
     pub hours: f64,
-    /// The motion shards, in order.
+    /// The motion shards, in order (one split each).
     pub shards: Vec<String>,
+    /// The terms of the sources, as the pipeline's labels state them: corpus (or path
+    /// prefix) -> license; the dataset card lists them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub licenses: Option<std::collections::BTreeMap<String, String>>,
     pub counts: Counts,
     /// `uvu merge` of complete datasets: the folders joined, in order.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -74,6 +78,7 @@ impl Manifest {
             frames: summary.frames,
             hours: summary.hours,
             shards,
+            licenses: None,
             counts,
             tail_frames_dropped: None,
             unmapped_names: None,

@@ -6,6 +6,7 @@
 pub mod augment;
 pub mod build;
 pub mod captions;
+pub mod card;
 mod file;
 pub use file::infer_subset;
 pub mod humanml3d;
@@ -30,7 +31,12 @@ use shards::{MotionRow, ShardError, SkeletonRow};
 fn is_dataset_file(name: &str) -> bool {
     matches!(
         name,
-        "manifest.json" | "build.json" | "skeletons.parquet" | "rejects.parquet" | ".chunks"
+        "manifest.json"
+            | "build.json"
+            | "skeletons.parquet"
+            | "rejects.parquet"
+            | ".chunks"
+            | "README.md"
     ) || (name.starts_with("motions-") && name.ends_with(".parquet"))
 }
 
@@ -67,6 +73,34 @@ pub(crate) fn prepare_out(out: &Path, inputs: &[&Path], force: bool) -> Result<(
         }
     }
     std::fs::create_dir_all(out).map_err(build::io_err(out))
+}
+
+/// Writes `rows` into `out` as motion shards of one split each (train, val, test, then any
+/// other split in name order; within a split the rows keep their order), named
+/// `motions-NNNNN.parquet` from `written.len()` on, and adds the names to `written`. No rows
+/// give one empty shard. One split per shard is what lets a dataset card map files to
+/// splits (card.rs).
+pub(crate) fn write_split_shards(
+    out: &Path,
+    rows: Vec<MotionRow>,
+    written: &mut Vec<String>,
+) -> Result<(), BuildError> {
+    let rank = |split: &str| ["train", "val", "test"].iter().position(|s| *s == split);
+    let mut groups: std::collections::BTreeMap<(usize, String), Vec<MotionRow>> =
+        std::collections::BTreeMap::new();
+    for row in rows {
+        let key = (rank(&row.split).unwrap_or(3), row.split.clone());
+        groups.entry(key).or_default().push(row);
+    }
+    if groups.is_empty() {
+        groups.insert((0, "train".into()), Vec::new());
+    }
+    for rows in groups.into_values() {
+        let name = format!("motions-{:05}.parquet", written.len());
+        shards::write_motions(&out.join(&name), &rows)?;
+        written.push(name);
+    }
+    Ok(())
 }
 
 /// The motion shards of a dataset folder, sorted.

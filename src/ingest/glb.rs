@@ -163,10 +163,10 @@ fn animation(motion: &Motion, take: Option<&str>, bin: &mut Bin) -> Value {
 /// with zeros).
 fn container(doc: &Value, mut bin: Vec<u8>) -> Vec<u8> {
     let mut text = doc.to_string().into_bytes();
-    while text.len() % 4 != 0 {
+    while !text.len().is_multiple_of(4) {
         text.push(b' ');
     }
-    while bin.len() % 4 != 0 {
+    while !bin.len().is_multiple_of(4) {
         bin.push(0);
     }
     let total = 12 + 8 + text.len() + 8 + bin.len();

@@ -65,6 +65,20 @@ pub fn write_parquet(path: &Path, df: &mut DataFrame) -> Result<(), ShardError> 
 }
 
 /// Reads a Parquet file (all columns, or those named).
+/// The columns of a Parquet file and their types (no rows read).
+pub fn parquet_schema(path: &Path) -> Result<Schema, ShardError> {
+    let file = File::open(path).map_err(|err| ShardError::Io {
+        path: path.display().to_string(),
+        err,
+    })?;
+    let frame = ParquetReader::new(file)
+        .with_slice(Some((0, 0)))
+        .finish()
+        .map_err(polars_err(path))?;
+    Ok(frame.schema().as_ref().clone())
+}
+
+/// Reads a Parquet file (optionally only some columns).
 pub fn read_parquet(path: &Path, columns: Option<&[&str]>) -> Result<DataFrame, ShardError> {
     let file = File::open(path).map_err(|err| ShardError::Io {
         path: path.display().to_string(),

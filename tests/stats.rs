@@ -104,24 +104,17 @@ fn exports_as_glb_with_a_zero_root_offset_and_safe_names() {
     let ds = ds.to_str().unwrap();
     let clip = "bvh/cmu_02_01_walk#0";
     let (bvh, glb) = (dir.path().join("c.bvh"), dir.path().join("c.glb"));
-    uvu(&[
-        "export",
-        "--data",
-        ds,
-        "--clip",
-        clip,
-        "-o",
-        bvh.to_str().unwrap(),
-    ]);
-    uvu(&[
-        "export",
-        "--data",
-        ds,
-        "--clip",
-        clip,
-        "-o",
-        glb.to_str().unwrap(),
-    ]);
+    for out in [&bvh, &glb] {
+        uvu(&[
+            "export",
+            "--data",
+            ds,
+            "--clip",
+            clip,
+            "-o",
+            out.to_str().unwrap(),
+        ]);
+    }
     let text = std::fs::read_to_string(&bvh).unwrap();
     let root = text
         .lines()

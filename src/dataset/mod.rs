@@ -370,7 +370,7 @@ pub fn export_clip(data: &Path, id: &str, canonical_names: bool) -> Result<Motio
             .iter()
             .position(|v| v == Some(id));
         let Some(index) = hit else { continue };
-        let row = shards::read_motions(&path)?.swap_remove(index);
+        let row = shards::read_motion_at(&path, index)?;
         let skeletons = shards::read_skeletons(&data.join("skeletons.parquet"))?;
         let s = skeletons
             .iter()

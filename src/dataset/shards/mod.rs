@@ -13,8 +13,8 @@ use polars::prelude::*;
 use thiserror::Error;
 
 pub use rows::{
-    MotionRow, RejectRow, SkeletonRow, read_motions, read_rejects, read_skeletons, vec3s,
-    write_motions, write_rejects, write_skeletons,
+    MotionRow, RejectRow, SkeletonRow, read_motion_at, read_motions, read_rejects, read_skeletons,
+    vec3s, write_motions, write_rejects, write_skeletons,
 };
 
 /// The version of the shard schemas; bumped when a column is renamed, retyped or dropped,
@@ -67,15 +67,19 @@ pub fn write_parquet(path: &Path, df: &mut DataFrame) -> Result<(), ShardError> 
 /// Reads a Parquet file (all columns, or those named).
 /// The columns of a Parquet file and their types (no rows read).
 pub fn parquet_schema(path: &Path) -> Result<Schema, ShardError> {
+    Ok(read_parquet_slice(path, 0, 0)?.schema().as_ref().clone())
+}
+
+/// Reads `len` rows of a Parquet file from row `start`.
+pub fn read_parquet_slice(path: &Path, start: usize, len: usize) -> Result<DataFrame, ShardError> {
     let file = File::open(path).map_err(|err| ShardError::Io {
         path: path.display().to_string(),
         err,
     })?;
-    let frame = ParquetReader::new(file)
-        .with_slice(Some((0, 0)))
+    ParquetReader::new(file)
+        .with_slice(Some((start, len)))
         .finish()
-        .map_err(polars_err(path))?;
-    Ok(frame.schema().as_ref().clone())
+        .map_err(polars_err(path))
 }
 
 /// Reads a Parquet file (optionally only some columns).

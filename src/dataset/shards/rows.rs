@@ -392,7 +392,15 @@ impl Values<'_> {
 
 /// Reads a shard of `cols` into rows.
 fn read<R: Default + Clone>(path: &Path, cols: &[Col<R>]) -> Result<Vec<R>, ShardError> {
-    let df = read_parquet(path, None)?;
+    rows_of(path, &read_parquet(path, None)?, cols)
+}
+
+/// The rows of `df`, read from `path`.
+fn rows_of<R: Default + Clone>(
+    path: &Path,
+    df: &DataFrame,
+    cols: &[Col<R>],
+) -> Result<Vec<R>, ShardError> {
     let mut rows = vec![R::default(); df.height()];
     for c in cols {
         let v = Values {
@@ -472,6 +480,18 @@ pub fn write_rejects(path: &Path, rows: &[RejectRow]) -> Result<(), ShardError> 
 /// Reads a `motions-NNNNN.parquet` shard.
 pub fn read_motions(path: &Path) -> Result<Vec<MotionRow>, ShardError> {
     read(path, MOTION)
+}
+
+/// Reads row `index` of a motion shard (only the row groups that hold it are decoded).
+pub fn read_motion_at(path: &Path, index: usize) -> Result<MotionRow, ShardError> {
+    let df = super::read_parquet_slice(path, index, 1)?;
+    rows_of(path, &df, MOTION)?
+        .pop()
+        .ok_or_else(|| ShardError::Column {
+            path: path.display().to_string(),
+            column: "id".into(),
+            message: format!("no row {index}"),
+        })
 }
 
 /// Reads `skeletons.parquet`.

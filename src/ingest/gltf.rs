@@ -45,9 +45,14 @@ pub fn read_takes(
     rest: bool,
 ) -> Result<Vec<Take>, String> {
     let gltf = gltf::Gltf::from_slice(bytes).map_err(|e| format!("glTF parse error: {e}"))?;
-    let buffers = load_buffers(path, &gltf)?;
     let doc = &gltf.document;
+    // Decided from the JSON alone, before any buffer is decoded or read: most scene files
+    // (Objaverse-XL's) have no skin or no animation.
     let skeleton = Skeleton::of(doc)?;
+    if doc.animations().len() == 0 && !rest {
+        return Err("no animation".into());
+    }
+    let buffers = load_buffers(path, &gltf)?;
     let fps = fps.unwrap_or(DEFAULT_FPS);
     let mut takes = Vec::new();
     let (mut morph_only, mut elsewhere) = (0, 0);

@@ -426,7 +426,7 @@ fn test_clips_as_glb_read_back_alike_in_uvu_the_khronos_validator_and_three_js()
         .filter(|r| r.split == "test")
     {
         let m = clip_motion(row, &skeletons[&row.skeleton], false);
-        let glb = uvu::ingest::glb::to_glb(&m, Some(&row.id));
+        let glb = uvu::ingest::glb::to_glb(&m, Some(&row.id)).unwrap();
         let path = out.path().join(format!("{}.glb", exported.len()));
         std::fs::write(&path, &glb).unwrap();
         let takes = uvu::ingest::read_bytes(&path, &glb, Some(m.fps())).unwrap();

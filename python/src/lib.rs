@@ -295,7 +295,7 @@ impl Motion {
     /// one animation (named as the take) with a rotation channel per joint and a
     /// translation channel per joint with position channels, float32.
     fn to_glb<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
-        let glb = glb::to_glb(&self.core(py)?, self.take.as_deref());
+        let glb = glb::to_glb(&self.core(py)?, self.take.as_deref()).map_err(error)?;
         Ok(PyBytes::new(py, &glb))
     }
 
@@ -309,7 +309,8 @@ impl Motion {
             .to_ascii_lowercase();
         let bytes = match ext.as_str() {
             "bvh" => self.to_bvh(py)?.into_bytes(),
-            "glb" => glb::to_glb(&self.core(py)?, self.take.as_deref()),
+            "glb" => glb::to_glb(&self.core(py)?, self.take.as_deref())
+                .map_err(|e| error(format!("{}: {e}", path.display())))?,
             _ => {
                 return Err(error(format!(
                     "{}: write makes .bvh or .glb files, not {:?}",

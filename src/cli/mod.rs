@@ -70,6 +70,7 @@ pub fn write_motion(motion: &uvu::Motion, take: Option<&str>, output: &Output) -
         if p.extension().is_some_and(|e| e.eq_ignore_ascii_case("glb")));
     let bytes = if glb {
         uvu::ingest::glb::to_glb(motion, take)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", output.shown()))?
     } else {
         bvh::to_string(motion).into_bytes()
     };

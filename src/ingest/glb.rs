@@ -69,9 +69,9 @@ impl Bin {
     }
 }
 
-/// `motion` as a GLB file; `take` names its animation (default "motion").
-#[must_use]
-pub fn to_glb(motion: &Motion, take: Option<&str>) -> Vec<u8> {
+/// `motion` as a GLB file; `take` names its animation (default "motion"). The error: a
+/// motion too long for the format (a GLB is under 4 GiB).
+pub fn to_glb(motion: &Motion, take: Option<&str>) -> Result<Vec<u8>, String> {
     let s = &motion.skeleton;
     let n = s.len();
     let mut world = vec![DVec3::ZERO; n];
@@ -161,7 +161,7 @@ fn animation(motion: &Motion, take: Option<&str>, bin: &mut Bin) -> Value {
 
 /// The GLB container: header, the JSON chunk (padded with spaces), the BIN chunk (padded
 /// with zeros).
-fn container(doc: &Value, mut bin: Vec<u8>) -> Vec<u8> {
+fn container(doc: &Value, mut bin: Vec<u8>) -> Result<Vec<u8>, String> {
     let mut text = doc.to_string().into_bytes();
     while !text.len().is_multiple_of(4) {
         text.push(b' ');
@@ -185,7 +185,7 @@ fn container(doc: &Value, mut bin: Vec<u8>) -> Vec<u8> {
     out.extend(word(bin.len()));
     out.extend(b"BIN\0");
     out.extend(bin);
-    out
+    Ok(out)
 }
 
 #[cfg(test)]
@@ -200,7 +200,7 @@ mod tests {
         let root = Path::new(env!("CARGO_MANIFEST_DIR"));
         let bytes = std::fs::read(root.join("samples/cmu_02_01_walk.bvh")).unwrap();
         let m = bvh::read(&bytes).unwrap().motion;
-        let glb = to_glb(&m, Some("walk"));
+        let glb = to_glb(&m, Some("walk")).unwrap();
         let takes = read_bytes(Path::new("walk.glb"), &glb, Some(m.fps())).unwrap();
         assert_eq!(takes.len(), 1);
         assert_eq!(takes[0].name.as_deref(), Some("walk"));

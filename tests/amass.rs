@@ -443,3 +443,116 @@ fn every_index_row_and_npz_is_accounted_for() {
         ["a person walks forward.", "then turns left."]
     );
 }
+
+/// `uvu export --format humanml3d` of a build of `folder` (`window` frames per window)
+/// into a new temp folder, with `args`; the manifest.
+fn export_humanml3d(
+    folder: &Path,
+    window: usize,
+    args: &[&str],
+) -> (tempfile::TempDir, serde_json::Value) {
+    let dir = tempfile::tempdir().unwrap();
+    let pipeline = dir.path().join("pipeline.toml");
+    std::fs::write(
+        &pipeline,
+        uvu::clean::config::BUILTIN_HUMANML3D
+            .replace("window = 200", &format!("window = {window}")),
+    )
+    .unwrap();
+    run_ok(
+        uvu()
+            .args(["build", "--source", "humanml3d", "--input"])
+            .arg(folder)
+            .arg("--pipeline")
+            .arg(&pipeline)
+            .arg("--out")
+            .arg(dir.path().join("ds")),
+    );
+    let out = run_ok(
+        uvu()
+            .args(["export", "--format", "humanml3d", "--json", "--data"])
+            .arg(dir.path().join("ds"))
+            .arg("--out")
+            .arg(dir.path().join("h3d"))
+            .args(args),
+    );
+    let manifest = serde_json::from_slice(&out.stdout).unwrap();
+    (dir, manifest)
+}
+
+/// tests/humanml3d_reference.py compare: the export in `dir` against the fixture.
+fn compare_with_reference(python: &Path, dir: &Path, extra: &[&str]) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let out = run_ok(
+        Command::new(python)
+            .arg(root.join("tests/humanml3d_reference.py"))
+            .arg("compare")
+            .arg(dir.join("h3d"))
+            .arg(root.join("tests/fixtures/humanml3d_reference.npz"))
+            .arg("1e-6")
+            .args(extra),
+    );
+    eprintln!("{}", String::from_utf8_lossy(&out.stdout));
+}
+
+#[test]
+fn humanml3d_export_equals_humanml3d_own_notebooks() {
+    let Some(python) = python() else {
+        return;
+    };
+    let input = tempfile::tempdir().unwrap();
+    run_ok(
+        Command::new(&python)
+            .arg(script())
+            .arg("formulas")
+            .arg(input.path()),
+    );
+    // The fixture: HumanML3D's motion_representation.ipynb and cal_mean_variance.ipynb run
+    // on this folder (tests/humanml3d_reference.py make; see its doc for the command).
+    let (dir, m) = export_humanml3d(input.path(), 200, &[]);
+    assert_eq!(m["clips"], 6, "{m}");
+    assert_eq!(m["splits"], serde_json::json!({"test": 2, "train": 4}));
+    assert_eq!(m["mean_std_over"], "train");
+    assert_eq!(m["mean_std_rows"], 2 * (59 + 29));
+    assert_eq!(
+        m["texts"],
+        serde_json::json!({"from_input": 2, "from_dataset": 0, "none": 4})
+    );
+    compare_with_reference(&python, dir.path(), &[]);
+    let h3d = dir.path().join("h3d");
+    let read = |f: &str| std::fs::read_to_string(h3d.join(f)).unwrap();
+    assert_eq!(read("train.txt"), "000000\n000001\nM000000\nM000001\n");
+    assert_eq!(read("test.txt"), "000002\nM000002\n");
+    assert_eq!(read("val.txt"), "");
+    let mirrored = read("texts/M000000.txt");
+    assert!(
+        mirrored.starts_with("a person walks forward and turns right.#")
+            && mirrored.contains("swings the left arm.#someone/PRON swing/VERB the/DET left/ADJ"),
+        "{mirrored}"
+    );
+    // The same folder again: refused without --force, replaced with it.
+    let again = |force: bool| {
+        uvu()
+            .args(["export", "--format", "humanml3d", "--data"])
+            .arg(dir.path().join("ds"))
+            .arg("--out")
+            .arg(&h3d)
+            .args(if force { &["--force"][..] } else { &[] })
+            .output()
+            .unwrap()
+    };
+    let refused = again(false);
+    assert!(!refused.status.success());
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("--force"));
+    assert!(again(true).status.success());
+    // Windows are joined back: a build cut into 30-frame windows exports 000000 (60
+    // frames: two windows) and 000001 (30: one) as the whole-clip build does.
+    let (windowed, _) = export_humanml3d(input.path(), 30, &[]);
+    compare_with_reference(&python, windowed.path(), &["000000", "M000000", "000001"]);
+    // --fix-stride: the 50 fps file at exactly 20 fps from the raw file, as the
+    // reference computes the features of positions interpolated at those times.
+    let (exact, m) = export_humanml3d(input.path(), 200, &["--fix-stride"]);
+    assert_eq!(m["stride"], "exact");
+    assert_eq!(m["resampled"], serde_json::json!(["000002", "M000002"]));
+    compare_with_reference(&python, exact.path(), &["--fix-stride"]);
+}

@@ -6,6 +6,7 @@ SciPy (Rotation.from_rotvec) compute the joint positions that UvU's clips must m
     python amass_npz.py write DIR        writes the synthetic files listed in FILES
     python amass_npz.py fk CHECK.json    compares UvU's positions with SciPy's FK
     python amass_npz.py folder DIR N     a HumanML3D folder of N npz files (for benchmarks)
+    python amass_npz.py formulas DIR     the HumanML3D folder of the features fixture
 
 The SMPL body offsets below are figures from momask-codes' template.bvh (the same public
 template UvU embeds), written out again here in SMPL joint order.
@@ -77,20 +78,13 @@ def write(root):
     save(root / "nan.npz", **{**base, "poses": nan})
 
 
-def fk(check_path):
-    """CHECK.json: npz, step, first (20-fps frame of the clip's start), frames, names,
-    positions (frames x joints x 3, diameter units, UvU's joint order)."""
-    check = json.loads(pathlib.Path(check_path).read_text())
-    data = np.load(check["npz"])
-    fps = float(data["mocap_framerate"] if "mocap_framerate" in data else data["mocap_frame_rate"])
-    step = int(fps / 20)
-    assert step == check["step"], (step, check["step"])
-    first, frames = check["first"], check["frames"]
-    poses = data["poses"][::step][first:first + frames, :66].astype(np.float64)
-    trans = data["trans"][::step][first:first + frames].astype(np.float64)
+def joints(poses, trans):
+    """Joint positions (T x 22 x 3, metres) of AMASS poses and trans, turned as HumanML3D
+    turns them (raw_pose_processing.ipynb: `@ trans_matrix`, then x *= -1)."""
+    poses, trans = poses[:, :66].astype(np.float64), trans.astype(np.float64)
     rot = [Rotation.from_rotvec(poses[:, 3 * j:3 * j + 3]) for j in range(22)]
     glob = [None] * 22
-    pos = np.zeros((frames, 22, 3))
+    pos = np.zeros((len(poses), 22, 3))
     for j in range(22):
         p = PARENTS[j]
         if p < 0:
@@ -101,12 +95,31 @@ def fk(check_path):
             pos[:, j] = pos[:, p] + glob[p].apply(OFFSETS[j])
     pos = pos @ TRANS_MATRIX
     pos[..., 0] *= -1
+    return pos
+
+
+def swap_left_right(pos):
+    """HumanML3D's mirrored copy: x negated, left and right joints swapped."""
+    pos = pos.copy()
+    pos[..., 0] *= -1
+    swap = {n: NAMES.index(n.replace("Left", "#").replace("Right", "Left").replace("#", "Right"))
+            for n in NAMES}
+    return pos[:, [swap[n] for n in NAMES]]
+
+
+def fk(check_path):
+    """CHECK.json: npz, step, first (20-fps frame of the clip's start), frames, names,
+    positions (frames x joints x 3, diameter units, UvU's joint order)."""
+    check = json.loads(pathlib.Path(check_path).read_text())
+    data = np.load(check["npz"])
+    fps = float(data["mocap_framerate"] if "mocap_framerate" in data else data["mocap_frame_rate"])
+    step = int(fps / 20)
+    assert step == check["step"], (step, check["step"])
+    first, frames = check["first"], check["frames"]
+    pos = joints(data["poses"][::step][first:first + frames],
+                 data["trans"][::step][first:first + frames])
     if check.get("mirrored"):
-        # HumanML3D's swap_left_right: negate x, swap left and right joints.
-        pos[..., 0] *= -1
-        swap = {n: NAMES.index(n.replace("Left", "#").replace("Right", "Left").replace("#", "Right"))
-                for n in NAMES}
-        pos = pos[:, [swap[n] for n in NAMES]]
+        pos = swap_left_right(pos)
     # The diameter: the longest root-to-leaf path of offset lengths.
     length = [0.0] * 22
     for j in range(1, 22):
@@ -139,5 +152,55 @@ def folder(root, n):
         (root / f"{s}.txt").write_text("\n".join(names) + "\n")
 
 
+# The folder of the HumanML3D features fixture (tests/humanml3d_reference.py): motions
+# made by formulas, not random draws, so that it does not change with NumPy's generators.
+# AMASS path: frame rate, frames. The 50 fps file is read every 2nd frame and labelled
+# 20 fps (HumanML3D's rule): really 25 fps.
+FORMULA_FILES = {"KIT/1/walk_poses": (120.0, 360), "BMLrub/r1/turn_poses": (50.0, 90)}
+# AMASS path, start and end frame (at 20 fps), name, split.
+FORMULA_ROWS = [("KIT/1/walk_poses", 0, 60, "000000", "train"),
+                ("KIT/1/walk_poses", 10, 40, "000001", "train"),
+                ("BMLrub/r1/turn_poses", 2, 44, "000002", "test")]
+FORMULA_TEXTS = {"000000": "a person walks forward and turns left.#a/DET person/NOUN walk/VERB "
+                           "forward/ADV and/CCONJ turn/VERB left/ADV#0.0#0.0\n"
+                           "someone swings the right arm.#someone/PRON swing/VERB the/DET "
+                           "right/ADJ arm/NOUN#0.5#2.0\n"}
+
+
+def formula_motion(fps, frames):
+    """SMPL-H poses (T x 156) and trans (T x 3): every body joint swinging at its own rate,
+    the root upright in AMASS's Z-up frame, turning and walking a curve."""
+    t = np.arange(frames)[:, None] / fps
+    k = np.arange(3, 66)[None, :]
+    poses = np.zeros((frames, 156))
+    poses[:, 3:66] = 0.35 * np.sin(2 * np.pi * (0.6 + 0.1 * (k % 7)) * t + 0.7 * k)
+    yaw = 0.6 * np.sin(0.8 * t[:, 0]) + 0.4 * t[:, 0]
+    sway = np.stack([0.08 * np.sin(5.0 * t[:, 0]), 0.05 * np.cos(3.0 * t[:, 0]),
+                     np.zeros(frames)], axis=1)
+    root = (Rotation.from_euler("z", yaw[:, None]) * Rotation.from_euler("x", np.pi / 2)
+            * Rotation.from_rotvec(sway))
+    poses[:, :3] = root.as_rotvec()
+    trans = np.stack([0.9 * t[:, 0] + 0.1 * np.sin(2 * t[:, 0]), 0.4 * np.sin(t[:, 0]),
+                      0.92 + 0.03 * np.sin(6 * t[:, 0])], axis=1)
+    return poses, trans
+
+
+def formulas(root):
+    root = pathlib.Path(root)
+    for rel, (fps, frames) in FORMULA_FILES.items():
+        poses, trans = formula_motion(fps, frames)
+        save(root / "amass" / f"{rel}.npz", poses=poses, trans=trans, betas=np.zeros(16),
+             mocap_framerate=np.array(fps), gender=np.array("male", dtype="<U4"))
+    rows = [f"./pose_data/{rel}.npy,{a},{b},{name}.npy" for rel, a, b, name, _ in FORMULA_ROWS]
+    (root / "index.csv").write_text("source_path,start_frame,end_frame,new_name\n"
+                                    + "\n".join(rows) + "\n")
+    for split in ["train", "val", "test"]:
+        names = [n for *_, n, s in FORMULA_ROWS if s == split]
+        (root / f"{split}.txt").write_text("".join(f"{n}\nM{n}\n" for n in names))
+    (root / "texts").mkdir(exist_ok=True)
+    for name, text in FORMULA_TEXTS.items():
+        (root / "texts" / f"{name}.txt").write_text(text)
+
+
 if __name__ == "__main__":
-    {"write": write, "fk": fk, "folder": folder}[sys.argv[1]](*sys.argv[2:])
+    {"write": write, "fk": fk, "folder": folder, "formulas": formulas}[sys.argv[1]](*sys.argv[2:])

@@ -300,26 +300,13 @@ impl Motion {
     }
 
     /// Writes the motion to `path` in the format of its extension: .bvh (to_bvh) or .glb
-    /// (to_glb); never over anything but a regular file.
+    /// (to_glb), as the command line's `-o` does (an existing file is replaced; never
+    /// anything but a regular file).
     fn write(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
-        let ext = path
-            .extension()
-            .and_then(|e| e.to_str())
-            .unwrap_or("")
-            .to_ascii_lowercase();
-        let bytes = match ext.as_str() {
-            "bvh" => self.to_bvh(py)?.into_bytes(),
-            "glb" => glb::to_glb(&self.core(py)?, self.take.as_deref())
-                .map_err(|e| error(format!("{}: {e}", path.display())))?,
-            _ => {
-                return Err(error(format!(
-                    "{}: write makes .bvh or .glb files, not {:?}",
-                    path.display(),
-                    ext
-                )));
-            }
-        };
-        uvu::fsio::write_atomic(&path, &bytes).map_err(error)
+        let output = uvu::fsio::Output::check(&path, &["bvh", "glb"], true).map_err(error)?;
+        let bytes = ingest::encode(&self.core(py)?, self.take.as_deref(), &path)
+            .map_err(|e| error(format!("{}: {e}", path.display())))?;
+        output.write(&bytes).map_err(error)
     }
 
     /// The motion at `fps` frames per second, as the build's resample pass does it: every
@@ -485,6 +472,50 @@ fn clean_motion<'py>(
     ))
 }
 
+/// HumanML3D's 263 motion features of joint positions (frames, 22, 3) float64: metres,
+/// SMPL joint order, Y up, frames >= 2, as HumanML3D's motion_representation.ipynb
+/// computes them (retargeted to its skeleton, on the floor, facing +Z at frame 0).
+/// Returns (frames - 1, 263) float64.
+#[pyfunction]
+fn humanml3d_features<'py>(
+    py: Python<'py>,
+    positions: PyReadonlyArray3<'py, f64>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    use uvu::features::humanml3d::{DIM, JOINTS, features};
+    let shape = positions.shape().to_vec();
+    if shape[1..] != [JOINTS, 3] {
+        return Err(error(format!(
+            "positions must be (frames, {JOINTS}, 3), not {shape:?}"
+        )));
+    }
+    let p: Vec<glam::DVec3> = positions
+        .as_array()
+        .rows()
+        .into_iter()
+        .map(|r| glam::DVec3::new(r[0], r[1], r[2]))
+        .collect();
+    let f = py.detach(|| features(&p)).map_err(|e| error(e.0))?;
+    Ok(shaped((f.len() / DIM, DIM), f).into_pyarray(py))
+}
+
+/// The joint positions (frames, 22, 3) that HumanML3D features (frames, 263) hold: what
+/// HumanML3D saves as new_joints (its recover_from_ric).
+#[pyfunction]
+fn humanml3d_joints<'py>(
+    py: Python<'py>,
+    features: numpy::PyReadonlyArray2<'py, f64>,
+) -> PyResult<Bound<'py, PyArray3<f64>>> {
+    use uvu::features::humanml3d::{DIM, JOINTS, recover_from_ric};
+    if features.shape()[1] != DIM {
+        return Err(error(format!(
+            "features must be (frames, {DIM}), not {:?}",
+            features.shape()
+        )));
+    }
+    let f: Vec<f64> = features.as_array().iter().copied().collect();
+    Ok(per_joint3(py, JOINTS, &recover_from_ric(&f)))
+}
+
 #[pymodule]
 fn _uvu(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("Error", m.py().get_type::<Error>())?;
@@ -493,5 +524,7 @@ fn _uvu(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(takes, m)?)?;
     m.add_function(wrap_pyfunction!(passes, m)?)?;
     m.add_function(wrap_pyfunction!(clean_motion, m)?)?;
+    m.add_function(wrap_pyfunction!(humanml3d_features, m)?)?;
+    m.add_function(wrap_pyfunction!(humanml3d_joints, m)?)?;
     Ok(())
 }

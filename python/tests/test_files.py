@@ -112,7 +112,7 @@ def test_write_glb_reads_back_to_the_same_world_positions(tmp_path):
     back = uvu.read(tmp_path / "a.glb", fps=m.fps)
     assert back.names == m.names and back.frames == m.frames
     assert np.abs(back.world_positions() - m.world_positions()).max() < 1e-5 * m.diameter
-    with pytest.raises(uvu.Error, match="makes .bvh or .glb"):
+    with pytest.raises(uvu.Error, match="writes .bvh, .glb"):
         m.write(tmp_path / "a.fbx")
 
 

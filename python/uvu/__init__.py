@@ -13,9 +13,29 @@ without it.
 
 from .dataset import Dataset, collate
 
-__all__ = ["Dataset", "Error", "Motion", "clean", "collate", "passes", "read", "takes"]
+__all__ = [
+    "Dataset",
+    "Error",
+    "Motion",
+    "clean",
+    "collate",
+    "humanml3d_features",
+    "humanml3d_joints",
+    "passes",
+    "read",
+    "takes",
+]
 
-_NATIVE = {"Error", "Motion", "clean", "passes", "read", "takes"}
+_NATIVE = {
+    "Error",
+    "Motion",
+    "clean",
+    "humanml3d_features",
+    "humanml3d_joints",
+    "passes",
+    "read",
+    "takes",
+}
 
 
 def __getattr__(name: str):

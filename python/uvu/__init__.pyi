@@ -1,6 +1,8 @@
 from ._uvu import Error as Error
 from ._uvu import Motion as Motion
 from ._uvu import clean as clean
+from ._uvu import humanml3d_features as humanml3d_features
+from ._uvu import humanml3d_joints as humanml3d_joints
 from ._uvu import passes as passes
 from ._uvu import read as read
 from ._uvu import takes as takes

@@ -107,3 +107,13 @@ def clean(
     the name rules alone. Returns (cleaned motion or None when rejected, report with
     pipeline, passes [{pass, changed, notes}], rejected {stage, reason} or None,
     canonical_names, unmapped, diameter_raw)."""
+
+def humanml3d_features(positions: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """HumanML3D's 263 features of joint positions (frames, 22, 3): metres, SMPL joint
+    order, Y up, frames >= 2, as its motion_representation.ipynb computes them. Returns
+    (frames - 1, 263): root angular velocity, root linear velocity (x, z), root height,
+    ric (21 x 3), rot6D (21 x 6), joint velocities (22 x 3), foot contacts (4)."""
+
+def humanml3d_joints(features: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """The joint positions (frames, 22, 3) that features (frames, 263) hold (HumanML3D's
+    new_joints, its recover_from_ric)."""

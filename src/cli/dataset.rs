@@ -152,13 +152,13 @@ pub struct ExportArgs {
     #[arg(long)]
     pub data: PathBuf,
     /// The clip id, e.g. `bvh/cmu/02_01#0`.
-    #[arg(long)]
-    pub clip: String,
+    #[arg(long, required_unless_present = "format")]
+    pub clip: Option<String>,
     /// The file to write: .bvh, or .glb (glTF binary: a skinned node hierarchy and one
     /// animation); - for BVH on stdout.
-    #[arg(short = 'o', long = "output")]
-    pub output: PathBuf,
-    /// Replace the output file if it exists.
+    #[arg(short = 'o', long = "output", required_unless_present = "format")]
+    pub output: Option<PathBuf>,
+    /// Replace the output file (or folder, with --format) if it exists.
     #[arg(long)]
     pub force: bool,
     /// Joint names: raw (as in the source file), canonical (the names pass's), or safe
@@ -169,6 +169,44 @@ pub struct ExportArgs {
     /// The same as --names canonical.
     #[arg(long, conflicts_with = "names")]
     pub canonical_names: bool,
+    /// Export the whole dataset as a folder in this format instead of one clip: humanml3d
+    /// (a dataset built with --source humanml3d as HumanML3D's own folder: new_joint_vecs
+    /// (T-1 x 263 features), new_joints, Mean.npy, Std.npy, texts, split files; what
+    /// MoMask, T2M-GPT and MDM load).
+    #[arg(long, value_enum, requires = "out", conflicts_with_all = ["clip", "output"])]
+    pub format: Option<ExportFormat>,
+    /// The folder --format writes.
+    #[arg(long, requires = "format")]
+    pub out: Option<PathBuf>,
+    /// The HumanML3D folder the dataset was built from (captions, and the raw AMASS files
+    /// for --fix-stride); default: the build's --input, where it still exists.
+    #[arg(long, requires = "format")]
+    pub input: Option<PathBuf>,
+    /// Sample clips whose AMASS rate is not a multiple of 20 fps at exactly 20 fps from
+    /// their raw file (HumanML3D keeps every int(fps / 20)-th frame: 50 fps plays 1.25x
+    /// fast); the manifest lists them. Default: HumanML3D's frames.
+    #[arg(long, requires = "format")]
+    pub fix_stride: bool,
+    /// Mean.npy and Std.npy over the train split, or over every clip exported (what
+    /// HumanML3D's cal_mean_variance.ipynb does over its folder).
+    #[arg(long, value_enum, default_value_t = StatsOver::Train, requires = "format")]
+    pub stats_over: StatsOver,
+    /// Print the export's manifest as JSON on stdout (--format).
+    #[arg(long, requires = "format")]
+    pub json: bool,
+}
+
+/// The folder formats of `uvu export --format`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum ExportFormat {
+    Humanml3d,
+}
+
+/// The clips Mean.npy and Std.npy are computed over.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum StatsOver {
+    Train,
+    All,
 }
 
 /// The joint names `uvu export` writes.
@@ -182,18 +220,75 @@ pub enum Names {
 /// `uvu export`: the clip in diameter units, its root's OFFSET components zero where its
 /// position channels replace them (so BVH readers that add the two read it alike).
 pub fn export(a: &ExportArgs) -> Result<()> {
-    let output = motion_output(&a.output, a.force)?;
+    if let (Some(ExportFormat::Humanml3d), Some(out)) = (a.format, &a.out) {
+        return export_humanml3d(a, out);
+    }
+    let (Some(clip), Some(output)) = (&a.clip, &a.output) else {
+        bail!("give --clip ID -o FILE, or --format humanml3d --out DIR");
+    };
+    let output = motion_output(output, a.force)?;
     let names = if a.canonical_names {
         Names::Canonical
     } else {
         a.names
     };
-    let mut motion = uvu::dataset::export_clip(&a.data, &a.clip, names == Names::Canonical)?;
+    let mut motion = uvu::dataset::export_clip(&a.data, clip, names == Names::Canonical)?;
     if names == Names::Safe {
         motion.skeleton.names = uvu::skeleton::safe_names(&motion.skeleton.names);
     }
     motion.skeleton.zero_replaced_offsets();
-    write_motion(&motion, Some(&a.clip), &output)
+    write_motion(&motion, Some(clip), &output)
+}
+
+/// `uvu export --format humanml3d`.
+fn export_humanml3d(a: &ExportArgs, out: &std::path::Path) -> Result<()> {
+    use uvu::dataset::humanml3d_export as h3d;
+    let opts = h3d::Options {
+        input: a.input.clone(),
+        fix_stride: a.fix_stride,
+        stats_over: match a.stats_over {
+            StatsOver::Train => h3d::StatsOver::Train,
+            StatsOver::All => h3d::StatsOver::All,
+        },
+        force: a.force,
+    };
+    let bar = Bar::new(a.json, "clips");
+    let m = h3d::export(&a.data, out, &opts, &bar)?;
+    bar.0.finish_and_clear();
+    if a.json {
+        outln!("{}", serde_json::to_string(&m)?);
+        return Ok(());
+    }
+    let splits: Vec<String> = m.splits.iter().map(|(s, n)| format!("{s} {n}")).collect();
+    outln!(
+        "{}: {} clips, {} frames ({}), Mean/Std over {} ({} rows), stride {}",
+        out.display(),
+        m.clips,
+        m.frames,
+        splits.join(", "),
+        m.mean_std_over,
+        m.mean_std_rows,
+        m.stride
+    );
+    if !m.resampled.is_empty() {
+        outln!(
+            "  {} clips sampled at exactly 20 fps (manifest.json `resampled`)",
+            m.resampled.len()
+        );
+    }
+    outln!(
+        "  captions: {} from the input folder, {} from the dataset, {} clips without",
+        m.texts.from_input,
+        m.texts.from_dataset,
+        m.texts.none
+    );
+    for (source, n) in &m.not_humanml3d {
+        outln!("  not exported: {n} clips of source {source} (or augmented)");
+    }
+    for s in &m.skipped {
+        outln!("  skipped {}: {}", s.id, s.reason);
+    }
+    Ok(())
 }
 
 #[derive(clap::Args)]

@@ -20,7 +20,6 @@ pub mod model;
 use anyhow::Result;
 use indicatif::{ProgressBar, ProgressStyle};
 use uvu::fsio::Output;
-use uvu::ingest::bvh;
 use uvu::progress::Progress;
 
 /// An indicatif bar on stderr (hidden when stderr is not a terminal, or with --json).
@@ -53,7 +52,7 @@ impl Progress for Bar {
     }
 }
 
-/// `-o FILE` of a command that writes BVH, checked ([`Output::check`]).
+/// `-o FILE` of a command that writes a motion (BVH or GLB), checked ([`Output::check`]).
 pub fn motion_output(path: &std::path::Path, force: bool) -> Result<Output> {
     Ok(Output::check(path, &["bvh", "glb"], force)?)
 }
@@ -66,14 +65,12 @@ pub fn json_output(path: &std::path::Path, force: bool) -> Result<Output> {
 /// Writes `motion` in the format of the output's extension: GLB for `.glb` (its animation
 /// named `take`), else BVH.
 pub fn write_motion(motion: &uvu::Motion, take: Option<&str>, output: &Output) -> Result<()> {
-    let glb = matches!(output, Output::File(p)
-        if p.extension().is_some_and(|e| e.eq_ignore_ascii_case("glb")));
-    let bytes = if glb {
-        uvu::ingest::glb::to_glb(motion, take)
-            .map_err(|e| anyhow::anyhow!("{}: {e}", output.shown()))?
-    } else {
-        bvh::to_string(motion).into_bytes()
+    let path = match output {
+        Output::File(p) => p.as_path(),
+        Output::Stdout => std::path::Path::new("-"),
     };
+    let bytes = uvu::ingest::encode(motion, take, path)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", output.shown()))?;
     Ok(output.write(&bytes)?)
 }
 

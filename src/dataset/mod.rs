@@ -10,6 +10,7 @@ pub mod card;
 mod file;
 pub use file::infer_subset;
 pub mod humanml3d;
+pub mod humanml3d_export;
 pub mod join;
 pub mod manifest;
 pub mod shards;
@@ -44,6 +45,16 @@ fn is_dataset_file(name: &str) -> bool {
 /// ([`crate::fsio::check_out_dir`]): a folder that holds anything is refused unless
 /// `force`, which removes the dataset files in it (and nothing else); then it is created.
 pub(crate) fn prepare_out(out: &Path, inputs: &[&Path], force: bool) -> Result<(), BuildError> {
+    prepare_out_with(out, inputs, force, is_dataset_file)
+}
+
+/// [`prepare_out`] for an output folder made of the files `is_ours` names.
+pub(crate) fn prepare_out_with(
+    out: &Path,
+    inputs: &[&Path],
+    force: bool,
+    is_ours: fn(&str) -> bool,
+) -> Result<(), BuildError> {
     crate::fsio::check_out_dir(out, inputs)?;
     if !crate::fsio::is_empty_dir(out) {
         if !force {
@@ -60,7 +71,7 @@ pub(crate) fn prepare_out(out: &Path, inputs: &[&Path], force: bool) -> Result<(
         let io = build::io_err(out);
         for entry in std::fs::read_dir(out).map_err(&io)? {
             let entry = entry.map_err(&io)?;
-            if !is_dataset_file(&entry.file_name().to_string_lossy()) {
+            if !is_ours(&entry.file_name().to_string_lossy()) {
                 continue;
             }
             let path = entry.path();

@@ -96,6 +96,19 @@ impl IngestError {
     }
 }
 
+/// `motion` as the bytes of a file in the format of `path`'s extension: GLB for `.glb` (its
+/// animation named `take`), else BVH. The error: a motion the format cannot hold.
+pub fn encode(motion: &Motion, take: Option<&str>, path: &Path) -> Result<Vec<u8>, String> {
+    if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("glb"))
+    {
+        glb::to_glb(motion, take)
+    } else {
+        Ok(bvh::to_string(motion).into_bytes())
+    }
+}
+
 /// The index in `takes` (read from `path`) of the take called `name`, or of the first
 /// when `name` is None; else a message naming the file and listing its takes.
 pub fn choose_take(path: &Path, takes: &[Take], name: Option<&str>) -> Result<usize, String> {

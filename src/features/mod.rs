@@ -5,6 +5,8 @@
 //! rot6D of the root's global orientation. Other rows: `[0, 0, 0]` then rot6D of the
 //! rotation relative to the parent. rot6D is `[R00, R10, R20, R01, R11, R21]`.
 
+pub mod humanml3d;
+
 use glam::{DQuat, DVec3};
 use thiserror::Error;
 

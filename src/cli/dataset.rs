@@ -109,6 +109,12 @@ pub fn build(a: &BuildArgs) -> Result<()> {
             summary.inputs,
             a.out.display()
         );
+        if summary.resumed_inputs > 0 {
+            outln!(
+                "  {} inputs were already done and skipped (a resumed worker)",
+                summary.resumed_inputs
+            );
+        }
         return Ok(());
     }
     print_summary(&summary, a.json)

@@ -1,5 +1,7 @@
 //! Criterion benches for the hot paths: BVH parsing (with the Rust crate `bvh_anim` as
-//! the in-process baseline) and forward kinematics. Run: `cargo bench --bench parse`.
+//! the in-process baseline), forward kinematics, and the rejection of a static FBX (no
+//! skeleton: the pull-parse filter against the full tree parse, on ../shared/data's
+//! Objaverse-XL example, skipped without it). Run: `cargo bench --bench parse`.
 //!
 //! Inputs are the bundled samples, so the bench runs anywhere; `bench/peers.py` compares
 //! against the Python peers on the 40-file list from ../shared/data.
@@ -8,7 +10,7 @@ use std::path::Path;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use glam::{DQuat, DVec3};
-use uvu::ingest::bvh;
+use uvu::ingest::{bvh, fbx};
 use uvu::kinematics::forward_kinematics_into;
 
 const SAMPLES: [&str; 3] = [
@@ -62,5 +64,23 @@ fn fk(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, parse, fk);
+fn reject_static(c: &mut Criterion) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/data/raw/gltf/objaverse_static_examples/example.fbx");
+    let Ok(bytes) = std::fs::read(&path) else {
+        eprintln!("SKIPPED reject_static: no {}", path.display());
+        return;
+    };
+    let mut group = c.benchmark_group("reject_static/example.fbx");
+    group.throughput(Throughput::Bytes(bytes.len() as u64));
+    group.bench_function("uvu read (pull-parse filter)", |b| {
+        b.iter(|| fbx::read(&bytes, None).unwrap_err())
+    });
+    group.bench_function("full tree parse (baseline)", |b| {
+        b.iter(|| fbx::world_matrices(&bytes, None).unwrap_err())
+    });
+    group.finish();
+}
+
+criterion_group!(benches, parse, fk, reject_static);
 criterion_main!(benches);

@@ -24,6 +24,10 @@
 //!   angle, as FBX does. Sampled at `fps` (else GlobalSettings' TimeMode /
 //!   CustomFrameRate, else 30) over the stack's LocalStart..LocalStop, or the keys' span
 //!   when that is empty.
+//! - A file whose `Objects` hold no two such models joined by an `OO` connection (and no
+//!   AnimationCurve, whose reading could fail first) is rejected "no skeleton" from a pull
+//!   parse that reads only the Model and connection nodes and skips every other node by
+//!   its end offset ([`no_skeleton`]): a static mesh's geometry arrays are never decoded.
 
 use std::collections::{HashMap, HashSet};
 use std::io::Cursor;
@@ -46,6 +50,91 @@ pub const KTIME_PER_SECOND: f64 = 46_186_158_000.0;
 
 const BINARY_MAGIC: &[u8] = b"Kaydara FBX Binary  \0";
 
+const NO_SKELETON: &str = "no skeleton (no two LimbNode, Null or Root models joined)";
+
+/// Whether a binary FBX certainly has no skeleton (module doc), read with the pull parser:
+/// the `Model` nodes' id and type and the `C` connections, every other node skipped. False
+/// where unsure (an AnimationCurve, no Objects, anything unreadable): the full parse decides.
+fn no_skeleton(bytes: &[u8]) -> bool {
+    use fbxcel::pull_parser::any::AnyParser;
+    use fbxcel::pull_parser::v7400::{Event, Parser, attribute::loaders::DirectLoader};
+
+    /// The next child of the current node: its name and, if it is called `wanted`, its
+    /// first four attributes (its own children skipped); None at the parent's end.
+    fn next_child(
+        p: &mut Parser<Cursor<&[u8]>>,
+        wanted: &str,
+    ) -> Result<Option<(String, Vec<AttributeValue>)>, ()> {
+        let (name, values) = match p.next_event() {
+            Ok(Event::StartNode(node)) => {
+                let name = node.name().to_string();
+                let mut values = Vec::new();
+                if name == wanted {
+                    let mut attrs = node.attributes();
+                    while values.len() < 4 {
+                        match attrs.load_next(DirectLoader) {
+                            Ok(Some(v)) => values.push(v),
+                            _ => break,
+                        }
+                    }
+                }
+                (name, values)
+            }
+            Ok(Event::EndNode) => return Ok(None),
+            _ => return Err(()),
+        };
+        p.skip_current_node().map_err(|_| ())?;
+        Ok(Some((name, values)))
+    }
+    let Ok(AnyParser::V7400(mut p)) = AnyParser::from_seekable_reader(Cursor::new(bytes)) else {
+        return false;
+    };
+    let (mut joints, mut links, mut objects) = (HashSet::new(), Vec::new(), false);
+    loop {
+        let section = match p.next_event() {
+            Ok(Event::StartNode(node)) => match node.name() {
+                "Objects" => "Model",
+                "Connections" => "C",
+                _ => "",
+            },
+            Ok(Event::EndFbx(_)) => break,
+            _ => return false,
+        };
+        if section.is_empty() {
+            if p.skip_current_node().is_err() {
+                return false;
+            }
+            continue;
+        }
+        objects |= section == "Model";
+        loop {
+            let (name, a) = match next_child(&mut p, section) {
+                Ok(Some(child)) => child,
+                Ok(None) => break,
+                Err(()) => return false,
+            };
+            match (name.as_str(), &a[..]) {
+                ("AnimationCurve", _) => return false,
+                ("Model", [id, _, kind, ..]) => {
+                    if let (Some(id), Some("LimbNode" | "Null" | "Root")) =
+                        (id.get_i64(), kind.get_string())
+                    {
+                        joints.insert(id);
+                    }
+                }
+                ("C", [kind, child, parent, ..]) if kind.get_string() == Some("OO") => {
+                    links.extend(child.get_i64().zip(parent.get_i64()));
+                }
+                _ => {}
+            }
+        }
+    }
+    objects
+        && !links
+            .iter()
+            .any(|(c, p)| joints.contains(c) && joints.contains(p))
+}
+
 /// Reads the takes of a binary FBX file; the error is the reason it cannot be used.
 pub fn read(bytes: &[u8], fps: Option<f64>) -> Result<Vec<Take>, String> {
     read_takes(bytes, fps, false)
@@ -54,6 +143,9 @@ pub fn read(bytes: &[u8], fps: Option<f64>) -> Result<Vec<Take>, String> {
 /// [`read`], or with `rest` a file without animation as one still frame of its models'
 /// own transforms (a rigged character's bind pose), take `rest pose`.
 pub fn read_takes(bytes: &[u8], fps: Option<f64>, rest: bool) -> Result<Vec<Take>, String> {
+    if no_skeleton(bytes) {
+        return Err(NO_SKELETON.into());
+    }
     let scene = Scene::parse(bytes)?;
     let sampled = scene.sample(fps, rest)?;
     Ok(sampled
@@ -461,7 +553,7 @@ impl Scene {
         }
         match best {
             Some((_, order)) if order.len() >= 2 => Ok(order),
-            _ => Err("no skeleton (no two LimbNode, Null or Root models joined)".into()),
+            _ => Err(NO_SKELETON.into()),
         }
     }
 

@@ -545,6 +545,23 @@ fn humanml3d_export_equals_humanml3d_own_notebooks() {
     assert!(!refused.status.success());
     assert!(String::from_utf8_lossy(&refused.stderr).contains("--force"));
     assert!(again(true).status.success());
+    // Without the input folder's texts, the dataset's: each caption once, tagged word/OTHER.
+    let empty = tempfile::tempdir().unwrap();
+    let (bare, m) = export_humanml3d(
+        input.path(),
+        30,
+        &["--input", empty.path().to_str().unwrap()],
+    );
+    assert_eq!(
+        m["texts"],
+        serde_json::json!({"from_input": 0, "from_dataset": 2, "none": 4})
+    );
+    let text = std::fs::read_to_string(bare.path().join("h3d/texts/000000.txt")).unwrap();
+    assert_eq!(text.lines().count(), 2, "{text}");
+    assert!(
+        text.starts_with("a person walks forward and turns left.#a/OTHER person/OTHER"),
+        "{text}"
+    );
     // Windows are joined back: a build cut into 30-frame windows exports 000000 (60
     // frames: two windows) and 000001 (30: one) as the whole-clip build does.
     let (windowed, _) = export_humanml3d(input.path(), 30, &[]);

@@ -262,8 +262,13 @@ fn caption_file(
             );
         }
     }
-    let mut texts: Vec<&String> = rows.iter().flat_map(|r| &r.texts).collect();
-    texts.dedup();
+    // Every window holds the whole-clip captions: each text once, in order.
+    let mut texts: Vec<&String> = Vec::new();
+    for t in rows.iter().flat_map(|r| &r.texts) {
+        if !texts.contains(&t) {
+            texts.push(t);
+        }
+    }
     if texts.is_empty() {
         counts.none += 1;
         return None;

@@ -27,7 +27,7 @@
 //! - A file whose `Objects` hold no two such models joined by an `OO` connection (and no
 //!   AnimationCurve, whose reading could fail first) is rejected "no skeleton" from a pull
 //!   parse that reads only the Model and connection nodes and skips every other node by
-//!   its end offset ([`no_skeleton`]): a static mesh's geometry arrays are never decoded.
+//!   its end offset (`no_skeleton`): a static mesh's geometry arrays are never decoded.
 
 use std::collections::{HashMap, HashSet};
 use std::io::Cursor;

@@ -34,6 +34,7 @@ LAYERS: list[tuple[str, list[str]]] = [
     ("dataset", ["dataset"]),
     ("metrics", ["metrics"]),
     ("tokenize", ["tokenize"]),
+    ("look", ["look"]),
     ("cli", ["main", "cli"]),
 ]
 RANK = {m: (i, name) for i, (name, mods) in enumerate(LAYERS) for m in mods}

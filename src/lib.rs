@@ -13,7 +13,9 @@
 //! 7. [`metrics`]: the metric math, and with feature `cli` the `uvu eval` driver;
 //! 8. `tokenize` (feature `dataset`): files through a tokenizer (tokenize, decode,
 //!    transfer, reconstruct);
-//! 9. the command line (`src/main.rs`, `src/cli/`).
+//! 9. `look` (feature `look`): stick figures, `uvu render` (PNG, GIF) and `uvu view` (a
+//!    local web page);
+//! 10. the command line (`src/main.rs`, `src/cli/`).
 //!
 //! `--no-default-features` builds layers 1-4 (and the metric math) without polars, ort or
 //! tokenizers.
@@ -26,6 +28,8 @@ pub mod features;
 pub mod fsio;
 pub mod ingest;
 pub mod kinematics;
+#[cfg(feature = "look")]
+pub mod look;
 pub mod metrics;
 #[cfg(feature = "model")]
 pub mod model;

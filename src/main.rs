@@ -8,7 +8,7 @@ use clap::{Parser, Subcommand};
 #[macro_use]
 mod cli;
 
-use cli::{dataset, file, model};
+use cli::{dataset, file, look, model};
 
 /// UvU: build, clean and evaluate the Unified BVH Universe of motion data.
 #[derive(Parser)]
@@ -81,6 +81,16 @@ enum Command {
     Eval(model::EvalArgs),
     /// List the cleaning passes, or print one's documentation.
     Passes(dataset::PassesArgs),
+    /// Draw a motion as a stick figure: a PNG of one pose (or --poses N of them) or a GIF
+    /// of its frames, Y up, scaled to the skeleton's diameter, with the root's path and a
+    /// floor grid; --compare puts more motions beside it on the same timeline (--errors:
+    /// joints coloured by their distance to INPUT's). No browser or GPU needed.
+    Render(look::RenderArgs),
+    /// Look at a dataset or a motion file in the browser: serves a page on 127.0.0.1 (the
+    /// clip list with filters and search, rejects, a 3D player with orbit, zoom, pan and
+    /// a timeline; beside a clip its raw file (--input), its source (augmented clips), its
+    /// reconstruction or transfer by each --model). Prints the URL; Ctrl-C stops it.
+    View(look::ViewArgs),
 }
 
 fn main() -> ExitCode {
@@ -111,5 +121,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Reconstruct(a) => model::reconstruct(&a),
         Command::Eval(a) => model::eval(&a),
         Command::Passes(a) => dataset::passes(&a),
+        Command::Render(a) => look::render(&a),
+        Command::View(a) => look::view(&a),
     }
 }

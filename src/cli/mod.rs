@@ -15,6 +15,7 @@ macro_rules! outln {
 
 pub mod dataset;
 pub mod file;
+pub mod look;
 pub mod model;
 
 use anyhow::Result;

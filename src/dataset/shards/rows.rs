@@ -109,7 +109,7 @@ impl SkeletonRow {
 }
 
 /// An input that did not become a clip: a row of `rejects.parquet`.
-#[derive(Clone, Debug, Default, PartialEq, Eq, PartialOrd, Ord)]
+#[derive(Clone, Debug, Default, PartialEq, Eq, PartialOrd, Ord, serde::Serialize)]
 pub struct RejectRow {
     pub raw_path: String,
     /// `read`, a pass name, `window` or `dedupe`.
@@ -391,15 +391,15 @@ impl Values<'_> {
 }
 
 /// Reads a shard of `cols` into rows.
-fn read<R: Default + Clone>(path: &Path, cols: &[Col<R>]) -> Result<Vec<R>, ShardError> {
+fn read<R: Default + Clone + 'static>(path: &Path, cols: &[Col<R>]) -> Result<Vec<R>, ShardError> {
     rows_of(path, &read_parquet(path, None)?, cols)
 }
 
 /// The rows of `df`, read from `path`.
-fn rows_of<R: Default + Clone>(
+fn rows_of<'c, R: Default + Clone + 'static>(
     path: &Path,
     df: &DataFrame,
-    cols: &[Col<R>],
+    cols: impl IntoIterator<Item = &'c Col<R>>,
 ) -> Result<Vec<R>, ShardError> {
     let mut rows = vec![R::default(); df.height()];
     for c in cols {
@@ -480,6 +480,19 @@ pub fn write_rejects(path: &Path, rows: &[RejectRow]) -> Result<(), ShardError> 
 /// Reads a `motions-NNNNN.parquet` shard.
 pub fn read_motions(path: &Path) -> Result<Vec<MotionRow>, ShardError> {
     read(path, MOTION)
+}
+
+/// Reads a motion shard without its Theta (left empty): every clip's metadata, for lists.
+pub fn read_motion_metadata(path: &Path) -> Result<Vec<MotionRow>, ShardError> {
+    let names: Vec<&str> = MOTION
+        .iter()
+        .map(|c| c.name)
+        .filter(|n| *n != "theta")
+        .collect();
+    let present = super::parquet_schema(path)?;
+    let names: Vec<&str> = names.into_iter().filter(|n| present.contains(n)).collect();
+    let df = read_parquet(path, Some(&names))?;
+    rows_of(path, &df, MOTION.iter().filter(|c| c.name != "theta"))
 }
 
 /// Reads row `index` of a motion shard (only the row groups that hold it are decoded).

@@ -3,10 +3,10 @@
 # dataset from them, print its tables, augment it (rest poses, mirror, topology), export a
 # cleaned and an augmented clip back to BVH, describe and convert each raw file (BVH, FBX,
 # GLB), then run the shipped tokenizer: tokenize, decode, transfer a walk onto the dog,
-# reconstruct, and evaluate both shipped tokenizers on the dataset. The name embeddings of
-# the build and the model commands need the Python side's ONNX Runtime and text encoder:
-# scripts/setup-python.sh (idempotent) makes them first, while nothing else runs. Everything
-# goes to out/examples/.
+# reconstruct, draw pictures of them (uvu render), and evaluate both shipped tokenizers on
+# the dataset. The name embeddings of the build and the model commands need the Python
+# side's ONNX Runtime and text encoder: scripts/setup-python.sh (idempotent) makes them
+# first, while nothing else runs. Everything goes to out/examples/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -33,6 +33,15 @@ $uvu tokenize "$walk" -o "$out/walk.codes.json"
 $uvu decode "$out/walk.codes.json" --skeleton "$walk" -o "$out/walk_decoded.bvh"
 $uvu transfer "$walk" --to "$dog" -o "$out/walk_on_dog.bvh"
 $uvu reconstruct "$dog" -o "$out/dog_reconstructed.bvh"
+$uvu reconstruct "$walk" -o "$out/walk_reconstructed.bvh"
+# Pictures (uvu render): the cleaned walk, its mirror and its transfer onto the dog, four
+# poses each (README: docs/examples.png), and the walk against its reconstruction, joints
+# coloured by their error (models/nec-rvq6/card.md: reconstruction.gif).
+$uvu render "bvh/cmu_02_01_walk#0" --data "$out/dataset" --poses 4 \
+    --compare "$out/cmu_02_01_walk_mirrored.bvh" "$out/walk_on_dog.bvh" -o "$out/examples.png"
+$uvu render "$out/cmu_02_01_walk_clean.bvh" --compare "$out/walk_reconstructed.bvh" --errors \
+    --size 480x240 --fps 15 -o "$out/walk_reconstructed.gif"
 $uvu eval --data "$out/dataset" --split all --model models/nec-rvq6 --model models/zeropad-rvq6 \
     -o "$out/metrics.json"
 echo "wrote the dataset to $out/dataset and the files to $out/"
+echo "look at it: $uvu view $out/dataset --input samples --model models/nec-rvq6"

@@ -319,23 +319,46 @@ def many_joints_bvh(path: Path, joints: int = 170, frames: int = 300) -> int:
     return n
 
 
-def bench(driver, uvu: str, tmp: Path):
-    bvh = tmp / "many.bvh"
-    joints = many_joints_bvh(bvh)
-    viewer = Viewer(uvu, bvh)
+def playing_fps(driver, uvu: str, path: Path) -> float:
+    """Frames the page draws per second while playing `path`."""
+    viewer = Viewer(uvu, path)
     try:
         open_page(driver, viewer)
         driver.find_element("id", "play").click()
         time.sleep(4.0)
-        fps = driver.execute_script("return window.uvu.fps(3000);")
-        print(
-            f"{joints} joints: {fps:.1f} frames drawn per second while playing (SwiftShader)"
-        )
+        return driver.execute_script("return window.uvu.fps(3000);")
     finally:
         viewer.stop()
-    data, big = build_samples(uvu, tmp), tmp / "big"
+
+
+def bench(driver, uvu: str, tmp: Path):
+    bvh = tmp / "many.bvh"
+    joints = many_joints_bvh(bvh)
+    many = playing_fps(driver, uvu, bvh)
+    walk = playing_fps(driver, uvu, ROOT / "samples/cmu_02_01_walk.bvh")
+    print(
+        f"frames drawn per second while playing (SwiftShader, software WebGL): {joints} "
+        f"joints {many:.1f}, the 31-joint walk {walk:.1f} ({many / walk:.2f}x)"
+    )
+    # 10k clips: the development corpus, each clip with rest-pose variants.
+    corpus, data, big = ROOT.parent / "shared/data", tmp / "dev", tmp / "big"
+    summary = run(
+        uvu,
+        "build",
+        "--source",
+        "bvh",
+        "--input",
+        corpus,
+        "--pipeline",
+        ROOT / "pipelines/dev.toml",
+        "--out",
+        data,
+        "--json",
+    ).stdout
+    clips = json.loads(summary)["clips"]
     started = time.perf_counter()
-    run(uvu, "augment", "--data", data, "--out", big, "--rest-pose", "1000", "--mirror")
+    k = -(-10000 // clips)
+    run(uvu, "augment", "--data", data, "--out", big, "--rest-pose", k)
     made_s = time.perf_counter() - started
     viewer = Viewer(uvu, big)
     try:

@@ -341,8 +341,18 @@ def data_line(data: Path) -> str:
     return f"`uvu build --source {b['source']} --input {rel} --pipeline {b['pipeline_file']}`"
 
 
-def card(cfg: RunConfig, summary: dict, meta: dict, data: str) -> str:
-    """card.md: data, steps, wall time, hardware, held-out figures."""
+RECONSTRUCTION_GIF = (
+    "## Looking at it\n\n"
+    "![The CMU walk of samples/ (left) and its reconstruction (right), joints coloured by "
+    "their error: green none, red a quarter diameter or more](reconstruction.gif)\n\n"
+    "Made by `scripts/examples.sh` (`uvu render CLEAN.bvh --compare RECONSTRUCTED.bvh "
+    "--errors`, out/examples/walk_reconstructed.gif).\n"
+)
+
+
+def card(cfg: RunConfig, summary: dict, meta: dict, data: str, gif: bool = False) -> str:
+    """card.md: data, steps, wall time, hardware, held-out figures; the original against
+    the reconstruction (reconstruction.gif, `uvu render`) where the folder has it."""
     stages = summary.get("stages", {})
     lines = [
         f"# {meta['name']}",
@@ -383,6 +393,8 @@ def card(cfg: RunConfig, summary: dict, meta: dict, data: str) -> str:
             "CMU trial descriptions, Labrador file names)",
             "",
         ]
+    if gif:
+        lines.append(RECONSTRUCTION_GIF)
     return "\n".join(lines)
 
 
@@ -429,7 +441,8 @@ def main(argv: list[str] | None = None) -> None:
     data = data_line(Path(state["data"])) if state.get("data") else "not recorded"
     if "train_skeletons" in meta:
         data += f", its train split ({len(meta['train_skeletons'])} skeletons)"
-    (args.out / "card.md").write_text(card(cfg, summary, meta, data))
+    gif = (args.out / "reconstruction.gif").is_file()
+    (args.out / "card.md").write_text(card(cfg, summary, meta, data, gif))
     print(json.dumps({"out": str(args.out), "parity": meta["parity"]}, indent=2))
 
 

@@ -14,7 +14,8 @@ use thiserror::Error;
 
 pub use rows::{
     MotionRow, RejectRow, SkeletonRow, read_motion_at, read_motion_metadata, read_motions,
-    read_rejects, read_skeletons, vec3s, write_motions, write_rejects, write_skeletons,
+    read_rejects, read_skeletons, read_skeletons_without_embeddings, vec3s, write_motions,
+    write_rejects, write_skeletons,
 };
 
 /// The version of the shard schemas; bumped when a column is renamed, retyped or dropped,

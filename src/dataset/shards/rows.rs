@@ -484,15 +484,29 @@ pub fn read_motions(path: &Path) -> Result<Vec<MotionRow>, ShardError> {
 
 /// Reads a motion shard without its Theta (left empty): every clip's metadata, for lists.
 pub fn read_motion_metadata(path: &Path) -> Result<Vec<MotionRow>, ShardError> {
-    let names: Vec<&str> = MOTION
+    read_except(path, MOTION, "theta")
+}
+
+/// Reads `skeletons.parquet` without the name embeddings (left empty; the largest column
+/// by far of an augmented dataset, where every variant has a skeleton of its own).
+pub fn read_skeletons_without_embeddings(path: &Path) -> Result<Vec<SkeletonRow>, ShardError> {
+    read_except(path, SKELETON, "name_embeddings")
+}
+
+/// Reads a shard of `cols` but column `skip` (whose field keeps its default).
+fn read_except<R: Default + Clone + 'static>(
+    path: &Path,
+    cols: &[Col<R>],
+    skip: &str,
+) -> Result<Vec<R>, ShardError> {
+    let present = super::parquet_schema(path)?;
+    let names: Vec<&str> = cols
         .iter()
         .map(|c| c.name)
-        .filter(|n| *n != "theta")
+        .filter(|n| *n != skip && present.contains(n))
         .collect();
-    let present = super::parquet_schema(path)?;
-    let names: Vec<&str> = names.into_iter().filter(|n| present.contains(n)).collect();
     let df = read_parquet(path, Some(&names))?;
-    rows_of(path, &df, MOTION.iter().filter(|c| c.name != "theta"))
+    rows_of(path, &df, cols.iter().filter(|c| c.name != skip))
 }
 
 /// Reads row `index` of a motion shard (only the row groups that hold it are decoded).

@@ -151,10 +151,11 @@ impl Source {
                     at.push((shard.clone(), i));
                 }
             }
-            let skeletons = shards::read_skeletons(&path.join("skeletons.parquet"))?
-                .into_iter()
-                .map(|s| (s.skeleton.clone(), s))
-                .collect();
+            let skeletons =
+                shards::read_skeletons_without_embeddings(&path.join("skeletons.parquet"))?
+                    .into_iter()
+                    .map(|s| (s.skeleton.clone(), s))
+                    .collect();
             let rejects_path = path.join("rejects.parquet");
             let rejects = if rejects_path.is_file() {
                 shards::read_rejects(&rejects_path)?
@@ -263,13 +264,11 @@ impl Source {
                 "augmented" => e.augmented_from.is_some(),
                 _ => true,
             };
-            let text = || format!("{} {}", e.id, e.texts.join(" ")).to_lowercase();
-            facets_match
-                && kind_match
-                && (words.is_empty() || {
-                    let t = text();
-                    words.iter().all(|w| t.contains(w.as_str()))
-                })
+            let text_match = || {
+                let text = format!("{} {}", e.id, e.texts.join(" ")).to_lowercase();
+                words.iter().all(|w| text.contains(w.as_str()))
+            };
+            facets_match && kind_match && (words.is_empty() || text_match())
         });
         page(hits.cloned(), q)
     }
@@ -390,8 +389,9 @@ impl Source {
         Ok((row, s))
     }
 
-    /// Clip `index` ready for a model: Theta and the skeleton input (the build's name
-    /// embeddings where it wrote them, else the text encoder's).
+    /// Clip `index` ready for a model: Theta and the skeleton input (its canonical names
+    /// embedded by the text encoder now, as the build embeds them: the shards' copies are
+    /// not read, being most of an augmented dataset's skeletons.parquet).
     fn prepared(&self, index: usize) -> Result<Prepared, LookError> {
         let mut text = self
             .text
@@ -407,15 +407,9 @@ impl Source {
                     values: row.theta,
                     start_position: DVec3::from_array(row.start_position),
                 };
-                let input = if s.name_embeddings.len() == s.canonical_names.len() * text::DIM {
-                    let mut input = s.input(&HashMap::new());
-                    input.name_embeddings.clone_from(&s.name_embeddings);
-                    input
-                } else {
-                    let embed = embed_all(encoder(&mut text)?, s.canonical_names.iter().cloned())
-                        .map_err(tokenize::TokenizeError::from)?;
-                    s.input(&embed)
-                };
+                let embed = embed_all(encoder(&mut text)?, s.canonical_names.iter().cloned())
+                    .map_err(tokenize::TokenizeError::from)?;
+                let input = s.input(&embed);
                 Ok(Prepared { clip, theta, input })
             }
             Kind::File { path, takes } => {

@@ -13,9 +13,11 @@
 //! 7. [`metrics`]: the metric math, and with feature `cli` the `uvu eval` driver;
 //! 8. `tokenize` (feature `dataset`): files through a tokenizer (tokenize, decode,
 //!    transfer, reconstruct);
-//! 9. `look` (feature `look`): stick figures, `uvu render` (PNG, GIF) and `uvu view` (a
+//! 9. `search` (feature `dataset`): text -> motion and motion -> motion
+//!    retrieval in the evaluator's space, its index in the dataset folder;
+//! 10. `look` (feature `look`): stick figures, `uvu render` (PNG, GIF) and `uvu view` (a
 //!    local web page);
-//! 10. the command line (`src/main.rs`, `src/cli/`).
+//! 11. the command line (`src/main.rs`, `src/cli/`).
 //!
 //! `--no-default-features` builds layers 1-4 (and the metric math) without polars, ort or
 //! tokenizers.
@@ -36,6 +38,8 @@ pub mod model;
 pub mod motion;
 pub mod progress;
 pub mod rotation;
+#[cfg(feature = "dataset")]
+pub mod search;
 pub mod skeleton;
 #[cfg(feature = "dataset")]
 pub mod tokenize;

@@ -8,7 +8,7 @@ use clap::{Parser, Subcommand};
 #[macro_use]
 mod cli;
 
-use cli::{dataset, file, look, model};
+use cli::{dataset, file, look, model, search};
 
 /// UvU: build, clean and evaluate the Unified BVH Universe of motion data.
 #[derive(Parser)]
@@ -81,6 +81,11 @@ enum Command {
     Eval(model::EvalArgs),
     /// List the cleaning passes, or print one's documentation.
     Passes(dataset::PassesArgs),
+    /// Find motions by a caption ("a dog jumps") or like a clip or file (--like), in the
+    /// evaluator's space; the dataset's clips are indexed on the first search
+    /// (search-index.parquet in the dataset folder, rebuilt when the clips or the evaluator
+    /// change). Prints rank, score (cosine), id, species, skeleton, texts.
+    Search(search::SearchArgs),
     /// Draw a motion as a stick figure: a PNG of one pose (or --poses N of them) or a GIF
     /// of its frames, Y up, scaled to the skeleton's diameter, with the root's path and a
     /// floor grid; --compare puts more motions beside it on the same timeline (--errors:
@@ -121,6 +126,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Reconstruct(a) => model::reconstruct(&a),
         Command::Eval(a) => model::eval(&a),
         Command::Passes(a) => dataset::passes(&a),
+        Command::Search(a) => search::search(&a),
         Command::Render(a) => look::render(&a),
         Command::View(a) => look::view(&a),
     }

@@ -58,20 +58,7 @@ pub fn prepare_takes(
 ) -> Result<Prepared, TokenizeError> {
     let chosen =
         takes.swap_remove(ingest::choose_take(path, &takes, take).map_err(TokenizeError::Invalid)?);
-    let pipeline = LoadedPipeline::builtin().pipeline;
-    let mut clip = Clip::from_motion(&chosen.motion);
-    let nearest = nearest_names();
-    clean::run(
-        &mut clip,
-        &clean::Context::new(&pipeline).with_nearest(&nearest),
-    )
-    .map_err(|(stage, why)| {
-        TokenizeError::Invalid(format!(
-            "{}: rejected by {stage}: {}",
-            path.display(),
-            why.0
-        ))
-    })?;
+    let clip = clean_builtin(path, &chosen.motion)?;
     let row = skeleton_row(&clip, "", "");
     let (values, start, _) = theta_row(&clip, &row.skeleton);
     let embed = embed_all(text, row.canonical_names.iter().cloned())?;
@@ -85,6 +72,26 @@ pub fn prepare_takes(
         input: row.input(&embed),
         clip,
     })
+}
+
+/// `motion` (read from `path`) cleaned by the built-in BVH pipeline, names mapped by the
+/// rules and the nearest-phrase fallback, as the build cleans it.
+pub fn clean_builtin(path: &Path, motion: &Motion) -> Result<Clip, TokenizeError> {
+    let pipeline = LoadedPipeline::builtin().pipeline;
+    let mut clip = Clip::from_motion(motion);
+    let nearest = nearest_names();
+    clean::run(
+        &mut clip,
+        &clean::Context::new(&pipeline).with_nearest(&nearest),
+    )
+    .map_err(|(stage, why)| {
+        TokenizeError::Invalid(format!(
+            "{}: rejected by {stage}: {}",
+            path.display(),
+            why.0
+        ))
+    })?;
+    Ok(clip)
 }
 
 /// CODES.json (CONTRACTS.md).

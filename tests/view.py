@@ -191,13 +191,15 @@ def dataset_page(driver, uvu: str, tmp: Path):
         check_drawn(driver, 0, JOINT)
         # Play.
         before = driver.find_element("id", "counter").text
+        draws = driver.execute_script("return window.uvu.draws;")
         driver.find_element("id", "play").click()
-        time.sleep(1.0)
-        driver.find_element("id", "play").click()
-        after = driver.find_element("id", "counter").text
-        assert after != before, (
-            f"play did not advance the counter ({before} -> {after})"
+        # The dog clip is 30 frames (1 s) and loops: wait for a counter that differs.
+        wait(
+            driver,
+            f"window.uvu.draws > {draws} + 2 && "
+            f"document.getElementById('counter').textContent !== {json.dumps(before)}",
         )
+        driver.find_element("id", "play").click()
         # Hover the root: its name.
         hover_root(driver)
         # Beside it: the reconstruction (errors as colour), the transfer of the walk onto

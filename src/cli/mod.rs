@@ -17,6 +17,7 @@ pub mod dataset;
 pub mod file;
 pub mod look;
 pub mod model;
+pub mod search;
 
 use anyhow::Result;
 use indicatif::{ProgressBar, ProgressStyle};

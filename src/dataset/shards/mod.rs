@@ -13,9 +13,9 @@ use polars::prelude::*;
 use thiserror::Error;
 
 pub use rows::{
-    MotionRow, RejectRow, SkeletonRow, read_motion_at, read_motion_metadata, read_motions,
-    read_rejects, read_skeletons, read_skeletons_without_embeddings, vec3s, write_motions,
-    write_rejects, write_skeletons,
+    IndexRow, MotionRow, RejectRow, SkeletonRow, read_index, read_motion_at, read_motion_metadata,
+    read_motions, read_rejects, read_skeletons, read_skeletons_without_embeddings, vec3s,
+    write_index, write_motions, write_rejects, write_skeletons,
 };
 
 /// The version of the shard schemas; bumped when a column is renamed, retyped or dropped,

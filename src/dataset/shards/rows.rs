@@ -317,6 +317,32 @@ pub static REJECT: &[Col<RejectRow>] = &[
     col("reason", Field::Str(|r| &r.reason, |r, v| r.reason = v)),
 ];
 
+/// One clip's motion embedding: a row of `search-index.parquet` (`uvu search`).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct IndexRow {
+    pub id: String,
+    /// The evaluator's name and the key the index was built for (the dataset's
+    /// manifest.json and the evaluator's motion tower, hashed): a mismatch means rebuild.
+    pub evaluator: String,
+    pub key: String,
+    /// The evaluator's motion embedding (L2-normalized).
+    pub embedding: Vec<f32>,
+}
+
+/// The columns of `search-index.parquet`, in order.
+pub static INDEX: &[Col<IndexRow>] = &[
+    col("id", Field::Str(|r| &r.id, |r, v| r.id = v)),
+    col(
+        "evaluator",
+        Field::Str(|r| &r.evaluator, |r, v| r.evaluator = v),
+    ),
+    col("key", Field::Str(|r| &r.key, |r, v| r.key = v)),
+    col(
+        "embedding",
+        Field::F32s(|r| &r.embedding, |r, v| r.embedding = v),
+    ),
+];
+
 /// The rows as a DataFrame of `cols`.
 fn frame<R>(path: &Path, cols: &[Col<R>], rows: &[R]) -> Result<DataFrame, ShardError> {
     let n = rows.len();
@@ -480,6 +506,16 @@ pub fn write_rejects(path: &Path, rows: &[RejectRow]) -> Result<(), ShardError> 
 /// Reads a `motions-NNNNN.parquet` shard.
 pub fn read_motions(path: &Path) -> Result<Vec<MotionRow>, ShardError> {
     read(path, MOTION)
+}
+
+/// Writes `search-index.parquet`.
+pub fn write_index(path: &Path, rows: &[IndexRow]) -> Result<(), ShardError> {
+    write(path, INDEX, rows)
+}
+
+/// Reads `search-index.parquet`.
+pub fn read_index(path: &Path) -> Result<Vec<IndexRow>, ShardError> {
+    read(path, INDEX)
 }
 
 /// Reads a motion shard without its Theta (left empty): every clip's metadata, for lists.

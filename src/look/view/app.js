@@ -62,7 +62,7 @@ async function loadList() {
     div.className = "row";
     if (state.tab === "clips") {
       div.dataset.id = row.id;
-      const aug = row.augmented_from ? ` · from ${row.augmented_from}` : "";
+      const aug = row.augmented_from ? ` · ${row.augmentation || "augmented"} from ${row.augmented_from}` : "";
       div.innerHTML = `<div class="id"></div><div class="meta"></div><div class="texts"></div>`;
       div.children[0].textContent = row.id;
       div.children[1].textContent =

@@ -10,8 +10,7 @@ use std::sync::Mutex;
 use glam::DVec3;
 use serde::Serialize;
 
-use crate::clean::config::LoadedPipeline;
-use crate::clean::{self, Clip};
+use crate::clean::Clip;
 use crate::dataset::build::read_json;
 use crate::dataset::manifest::Manifest;
 use crate::dataset::shards::{self, MotionRow, RejectRow, SkeletonRow};
@@ -19,7 +18,7 @@ use crate::dataset::{clip_of, motion_shards};
 use crate::features::Theta;
 use crate::ingest::{self, Take};
 use crate::look::{Figure, LookError};
-use crate::model::text::{self, embed_all, nearest_names};
+use crate::model::text::{self, embed_all};
 use crate::model::{TextEncoder, Tokenizer};
 use crate::tokenize::{self, Prepared};
 
@@ -60,7 +59,7 @@ pub struct Info {
 /// A filtered page of the clip list.
 #[derive(Clone, Debug, Default)]
 pub struct Query {
-    /// Words that must all appear in the id or a text (any case).
+    /// Words that must all appear in the id, the skeleton hash or a text (any case).
     pub text: String,
     /// facet name -> the value it must have.
     pub facets: BTreeMap<String, String>,
@@ -265,7 +264,7 @@ impl Source {
                 _ => true,
             };
             let text_match = || {
-                let text = format!("{} {}", e.id, e.texts.join(" ")).to_lowercase();
+                let text = format!("{} {} {}", e.id, e.skeleton, e.texts.join(" ")).to_lowercase();
                 words.iter().all(|w| text.contains(w.as_str()))
             };
             facets_match && kind_match && (words.is_empty() || text_match())
@@ -351,23 +350,7 @@ impl Source {
                 let (row, s) = self.row(at, skeletons, index)?;
                 Ok(clip_of(&row, s))
             }
-            Kind::File { path, takes } => {
-                let pipeline = LoadedPipeline::builtin().pipeline;
-                let mut clip = Clip::from_motion(&takes[index].motion);
-                let nearest = nearest_names();
-                clean::run(
-                    &mut clip,
-                    &clean::Context::new(&pipeline).with_nearest(&nearest),
-                )
-                .map_err(|(stage, why)| {
-                    LookError::Invalid(format!(
-                        "{}: rejected by {stage}: {}",
-                        path.display(),
-                        why.0
-                    ))
-                })?;
-                Ok(clip)
-            }
+            Kind::File { path, takes } => Ok(tokenize::clean_builtin(path, &takes[index].motion)?),
         }
     }
 

@@ -13,10 +13,10 @@
 //! 7. [`metrics`]: the metric math, and with feature `cli` the `uvu eval` driver;
 //! 8. `tokenize` (feature `dataset`): files through a tokenizer (tokenize, decode,
 //!    transfer, reconstruct);
-//! 9. `search` (feature `dataset`): text -> motion and motion -> motion
-//!    retrieval in the evaluator's space, its index in the dataset folder;
-//! 10. `look` (feature `look`): stick figures, `uvu render` (PNG, GIF) and `uvu view` (a
-//!    local web page);
+//! 9. `search` (feature `dataset`): text -> motion and motion -> motion retrieval in the
+//!    evaluator's space, its index in the dataset folder;
+//! 10. `look` (feature `look`): stick figures, `uvu render` (PNG, GIF) and `uvu view`
+//!     (a local web page);
 //! 11. the command line (`src/main.rs`, `src/cli/`).
 //!
 //! `--no-default-features` builds layers 1-4 (and the metric math) without polars, ort or

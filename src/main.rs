@@ -73,6 +73,11 @@ enum Command {
     /// Encode and decode a file on its own skeleton; write the result and print MPJPE,
     /// MPJPE-NT (diameter units) and GeoDist (degrees) against the cleaned input.
     Reconstruct(model::ReconstructArgs),
+    /// Clean a motion through the tokenizer: encoded and decoded on its own cleaned
+    /// skeleton (written in the file's units and raw names), the frame count kept;
+    /// --keep-trajectory keeps the root's path exactly. What the codes cannot say (jitter,
+    /// single-joint spikes) is dropped, and so is what they say badly.
+    Denoise(model::DenoiseArgs),
     /// Evaluate tokenizers on a dataset split: every clip reconstructed on its skeleton,
     /// MPJPE / MPJPE-NT / GeoDist per subset, and in the evaluator's space FID, diversity,
     /// R-Precision@1/2/3 and the matching score (batches of 32, repeated with a 95%
@@ -124,6 +129,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Decode(a) => model::decode(&a),
         Command::Transfer(a) => model::transfer(&a),
         Command::Reconstruct(a) => model::reconstruct(&a),
+        Command::Denoise(a) => model::denoise(&a),
         Command::Eval(a) => model::eval(&a),
         Command::Passes(a) => dataset::passes(&a),
         Command::Search(a) => search::search(&a),

@@ -242,3 +242,24 @@ pub fn reconstruct(
     let errors = motion_errors(parents, &p.clip.offsets, &p.theta, &theta);
     Ok((theta, errors))
 }
+
+/// A prepared clip through the tokenizer on its own skeleton (`uvu denoise`): what the
+/// codes can say of it, the frame count kept; with `keep_trajectory` the root's per-frame
+/// displacement (Theta's root `dx, dy, dz`) is the input's, so the path is exactly the
+/// input's and only the poses come from the codes.
+pub fn denoise(
+    model: &mut Tokenizer,
+    p: &Prepared,
+    keep_trajectory: bool,
+) -> Result<Theta, TokenizeError> {
+    let (mut theta, _) = reconstruct(model, p)?;
+    if keep_trajectory {
+        let row = p.theta.joints * crate::features::FEATURES_PER_JOINT;
+        for t in 0..theta.frames {
+            let at = t * row;
+            theta.values[at..at + 3].copy_from_slice(&p.theta.values[at..at + 3]);
+        }
+        theta.start_position = p.theta.start_position;
+    }
+    Ok(theta)
+}

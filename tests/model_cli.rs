@@ -716,3 +716,49 @@ fn eval_splits_seen_and_unseen_and_sources_and_a_refused_clip_blanks_nothing() {
     assert!(common["mpjpe"].as_f64().unwrap() > 0.0);
     assert!(zp["subsets"]["human"].get("common").is_none());
 }
+
+#[test]
+fn denoise_keeps_frames_skeleton_and_with_the_flag_the_trajectory() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut text = TextEncoder::load(&text::default_dir(), 1).unwrap();
+    let p = uvu::tokenize::prepare(Path::new(&sample(WALK)), None, &mut text).unwrap();
+    let input = uvu::tokenize::motion_on(&p, &p.theta, 30.0);
+    let root = |m: &uvu::Motion| -> Vec<[f64; 3]> {
+        let (_, world) = m.world();
+        (0..m.frames)
+            .map(|t| world[t * m.skeleton.len()].to_array())
+            .collect()
+    };
+    for keep in [true, false] {
+        let out = dir.path().join(format!("walk-{keep}.bvh"));
+        let walk = sample(WALK);
+        let mut args = vec!["denoise", &walk, "-o", s(&out)];
+        if keep {
+            args.push("--keep-trajectory");
+        }
+        uvu(&args);
+        let back = uvu::ingest::bvh::read_file(&out).unwrap().motion;
+        // The frames and the cleaned skeleton (names, parents, offsets) of the input.
+        assert_eq!(back.frames, input.frames);
+        assert_eq!(back.skeleton.names, input.skeleton.names);
+        assert_eq!(back.skeleton.parents, input.skeleton.parents);
+        assert_eq!(back.skeleton.offsets, input.skeleton.offsets);
+        let (a, b) = (root(&back), root(&input));
+        let worst = a
+            .iter()
+            .zip(&b)
+            .map(|(x, y)| (0..3).map(|k| (x[k] - y[k]).abs()).fold(0.0, f64::max))
+            .fold(0.0, f64::max);
+        if keep {
+            // The BVH text round trip is exact; the trajectory is Theta's, summed in f64.
+            assert!(worst < 1e-9 * p.clip.diameter_raw, "{worst}");
+        } else {
+            assert!(
+                worst > 1e-6 * p.clip.diameter_raw,
+                "the decoder's own path: {worst}"
+            );
+        }
+        // The poses are the decoder's, not the input's.
+        assert!(uvu::features::max_position_error(&back, &input) > 1e-3 * p.clip.diameter_raw);
+    }
+}

@@ -126,6 +126,23 @@ pub struct TransferArgs {
 }
 
 #[derive(clap::Args)]
+pub struct DenoiseArgs {
+    /// The motion file (any format `uvu info` reads).
+    pub input: PathBuf,
+    /// The take to read; default: the first.
+    #[arg(long, value_name = "NAME")]
+    pub take: Option<String>,
+    /// The file to write: .bvh, or .glb (glTF binary); - for BVH on stdout.
+    #[command(flatten)]
+    pub output: OutputArgs,
+    /// Keep the input's root trajectory exactly (only the poses come from the codes).
+    #[arg(long)]
+    pub keep_trajectory: bool,
+    #[command(flatten)]
+    pub model: ModelArgs,
+}
+
+#[derive(clap::Args)]
 pub struct ReconstructArgs {
     /// The motion file.
     pub input: PathBuf,
@@ -309,6 +326,20 @@ pub fn reconstruct(a: &ReconstructArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// `uvu denoise`.
+pub fn denoise(a: &DenoiseArgs) -> Result<()> {
+    let output = motion_output(&a.output.output, a.output.force)?;
+    let read = Input::read(&a.input, a.take.as_deref())?;
+    let mut model = a.model.load()?;
+    let p = read.prepare(&mut text_encoder(a.model.threads)?)?;
+    let theta = tokenize::denoise(&mut model, &p, a.keep_trajectory)?;
+    write_motion(
+        &tokenize::motion_on(&p, &theta, p.clip.fps()),
+        None,
+        &output,
+    )
 }
 
 /// `uvu eval`, or with --check the comparison of two metrics files.

@@ -83,11 +83,11 @@ fn size(text: &str) -> Result<(u32, u32), String> {
 /// A file if one exists at `name`, else a clip id of `data`.
 fn figure(name: &str, data: Option<&Path>, take: Option<&str>) -> Result<Figure> {
     let path = Path::new(name);
-    if path.exists() || data.is_none() {
-        return Ok(look::file_figure(path, take)?);
+    match data {
+        Some(data) if !path.exists() => look::clip_figure(data, name)
+            .with_context(|| format!("{name}: neither a file nor a clip")),
+        _ => Ok(look::file_figure(path, take)?),
     }
-    let data = data.expect("checked above");
-    look::clip_figure(data, name).with_context(|| format!("{name}: neither a file nor a clip"))
 }
 
 /// `uvu render`.

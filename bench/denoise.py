@@ -120,30 +120,21 @@ def from_theta(theta: np.ndarray, skeleton: uvu.Motion, start) -> uvu.Motion:
     return uvu.Motion.from_theta(theta, skeleton, skeleton.fps, tuple(start))
 
 
-def clips_of(data: Path, split: str) -> list[str]:
+def clips_of(data: Path, split: str, species: str | None = None) -> list[str]:
+    """The ids of the split's clips of at least 32 frames (of one species if given)."""
     ids = []
     for shard in sorted(data.glob("motions-*.parquet")):
-        table = pq.read_table(shard, columns=["id", "split", "frames"]).to_pylist()
-        ids += [r["id"] for r in table if r["split"] == split and r["frames"] >= 32]
+        columns = ["id", "split", "frames", "species"]
+        for r in pq.read_table(shard, columns=columns).to_pylist():
+            wanted = species is None or r["species"] == species
+            if r["split"] == split and r["frames"] >= 32 and wanted:
+                ids.append(r["id"])
     return sorted(ids)
 
 
-def export(uvu_bin: str, data: Path, clip: str, out: Path) -> uvu.Motion:
-    subprocess.run(
-        [
-            uvu_bin,
-            "export",
-            "--data",
-            str(data),
-            "--clip",
-            clip,
-            "-o",
-            str(out),
-            "--force",
-        ],
-        check=True,
-        capture_output=True,
-    )
+def export(uvu_bin: str, data: Path, clip: str, out: Path, *flags: str) -> uvu.Motion:
+    command = [uvu_bin, "export", "--data", str(data), "--clip", clip, "-o", str(out)]
+    subprocess.run([*command, "--force", *flags], check=True, capture_output=True)
     return uvu.read(out)
 
 

@@ -14,12 +14,9 @@ pub const MAX_FILE_BYTES: u64 = 2 << 30;
 /// A file that cannot be read or written, and why.
 #[derive(Debug, thiserror::Error)]
 pub enum FileError {
+    /// The message holds `err` (not a source too, or `{:#}` would print it twice).
     #[error("{}: {err}", path.display())]
-    Io {
-        path: PathBuf,
-        #[source]
-        err: std::io::Error,
-    },
+    Io { path: PathBuf, err: std::io::Error },
     #[error("{}: {reason}", path.display())]
     Refused { path: PathBuf, reason: String },
 }

@@ -78,6 +78,12 @@ enum Command {
     /// --keep-trajectory keeps the root's path exactly. What the codes cannot say (jitter,
     /// single-joint spikes) is dropped, and so is what they say badly.
     Denoise(model::DenoiseArgs),
+    /// One motion from several, in order, on the first one's skeleton (the others
+    /// transferred onto it): by default their codes are joined and decoded together, so
+    /// the decoder makes each seam; --method concat and crossfade are the plain ways to
+    /// compare with. The frames are the parts' summed (each cleaned at the built-in
+    /// pipeline's rate).
+    Compose(model::ComposeArgs),
     /// Evaluate tokenizers on a dataset split: every clip reconstructed on its skeleton,
     /// MPJPE / MPJPE-NT / GeoDist per subset, and in the evaluator's space FID, diversity,
     /// R-Precision@1/2/3 and the matching score (batches of 32, repeated with a 95%
@@ -130,6 +136,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Transfer(a) => model::transfer(&a),
         Command::Reconstruct(a) => model::reconstruct(&a),
         Command::Denoise(a) => model::denoise(&a),
+        Command::Compose(a) => model::compose(&a),
         Command::Eval(a) => model::eval(&a),
         Command::Passes(a) => dataset::passes(&a),
         Command::Search(a) => search::search(&a),

@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use crate::clean::config::LoadedPipeline;
 use crate::clean::{self, Clip};
 use crate::dataset::build::{skeleton_row, theta_row};
-use crate::features::Theta;
+use crate::features::{FEATURES_PER_JOINT, Theta};
 use crate::ingest;
 use crate::metrics::{MotionErrors, motion_errors};
 use crate::model::text::{embed_all, nearest_names};
@@ -25,6 +25,8 @@ pub struct Prepared {
     pub clip: Clip,
     pub theta: Theta,
     pub input: SkeletonInput,
+    /// The file's take as read, before cleaning (`--raw-skeleton`).
+    pub raw: Clip,
 }
 
 /// Why a file could not be tokenized or decoded.
@@ -59,6 +61,7 @@ pub fn prepare_takes(
     let chosen =
         takes.swap_remove(ingest::choose_take(path, &takes, take).map_err(TokenizeError::Invalid)?);
     let clip = clean_builtin(path, &chosen.motion)?;
+    let raw = Clip::from_motion(&chosen.motion);
     let row = skeleton_row(&clip, "", "");
     let (values, start, _) = theta_row(&clip, &row.skeleton);
     let embed = embed_all(text, row.canonical_names.iter().cloned())?;
@@ -71,6 +74,7 @@ pub fn prepare_takes(
         },
         input: row.input(&embed),
         clip,
+        raw,
     })
 }
 
@@ -221,14 +225,17 @@ pub fn decode(
     })
 }
 
-/// Theta on `target`'s skeleton as a motion in the target file's units, raw names.
+/// Theta on `target`'s skeleton as a motion in the target file's units, raw names: on
+/// the cleaned skeleton, or with `raw_skeleton` on the file's own joints as read
+/// ([`Clip::on_raw_skeleton`]).
 #[must_use]
-pub fn motion_on(target: &Prepared, theta: &Theta, fps: f64) -> Motion {
-    target
-        .clip
-        .with_theta(theta, 1.0 / fps)
-        .in_raw_units()
-        .to_motion(false)
+pub fn motion_on(target: &Prepared, theta: &Theta, fps: f64, raw_skeleton: bool) -> Motion {
+    let clip = target.clip.with_theta(theta, 1.0 / fps).in_raw_units();
+    if raw_skeleton {
+        clip.on_raw_skeleton(&target.raw).to_motion(false)
+    } else {
+        clip.to_motion(false)
+    }
 }
 
 /// A prepared clip encoded and decoded on its own skeleton, with its errors.
@@ -254,7 +261,7 @@ pub fn denoise(
 ) -> Result<Theta, TokenizeError> {
     let (mut theta, _) = reconstruct(model, p)?;
     if keep_trajectory {
-        let row = p.theta.joints * crate::features::FEATURES_PER_JOINT;
+        let row = p.theta.joints * FEATURES_PER_JOINT;
         for t in 0..theta.frames {
             let at = t * row;
             theta.values[at..at + 3].copy_from_slice(&p.theta.values[at..at + 3]);
@@ -262,4 +269,151 @@ pub fn denoise(
         theta.start_position = p.theta.start_position;
     }
     Ok(theta)
+}
+
+/// How `uvu compose` joins motions at each seam.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Join {
+    /// The parts' codes one after the other, decoded together: the decoder makes the seam.
+    Tokens,
+    /// Theta rows one after the other: the root path goes on, the pose jumps.
+    Concat,
+    /// A linear crossfade over this many frames centred on the seam (each side's end
+    /// held past it), the frame count kept.
+    Crossfade(usize),
+}
+
+/// One motion on the first part's skeleton from `parts` in order, `frames` their sum.
+/// A part on another skeleton (other canonical names or parents) is transferred onto the
+/// first's through the codes before [`Join::Concat`] or [`Join::Crossfade`] join it; the
+/// parts must share one frame rate (the built-in pipeline's, or their own below it).
+pub fn compose(
+    model: &mut Tokenizer,
+    parts: &[(&Path, Prepared)],
+    join: Join,
+) -> Result<Theta, TokenizeError> {
+    let [(first_path, first), rest @ ..] = parts else {
+        return Err(TokenizeError::Invalid(
+            "compose needs at least two motions".into(),
+        ));
+    };
+    for (path, p) in rest {
+        if (p.clip.fps() - first.clip.fps()).abs() > 1e-9 {
+            return Err(TokenizeError::Invalid(format!(
+                "{} is at {} fps after cleaning, {} at {}: compose joins one rate",
+                path.display(),
+                p.clip.fps(),
+                first_path.display(),
+                first.clip.fps()
+            )));
+        }
+    }
+    if let Join::Crossfade(len) = join
+        && let Some((path, p)) = parts.iter().find(|(_, p)| p.theta.frames < len)
+    {
+        return Err(TokenizeError::Invalid(format!(
+            "{} has {} frames, fewer than the crossfade's {len}",
+            path.display(),
+            p.theta.frames
+        )));
+    }
+    if join == Join::Tokens {
+        return decode_joined(model, parts.iter().map(|(_, p)| p), first);
+    }
+    let mut thetas = Vec::with_capacity(parts.len());
+    for (_, p) in parts {
+        let same = p.clip.canonical == first.clip.canonical && p.clip.parents == first.clip.parents;
+        thetas.push(if same {
+            p.theta.clone()
+        } else {
+            let codes = tokenize(model, p)?;
+            decode(model, &codes, first)?
+        });
+    }
+    let mut out = thetas.remove(0);
+    for next in thetas {
+        out = match join {
+            Join::Crossfade(len) => crossfade(&out, &next, len),
+            _ => concat(&out, &next),
+        };
+    }
+    Ok(out)
+}
+
+/// The parts' codes concatenated and decoded on `target`, each part's padding frames
+/// dropped again.
+fn decode_joined<'a>(
+    model: &mut Tokenizer,
+    parts: impl Iterator<Item = &'a Prepared>,
+    target: &Prepared,
+) -> Result<Theta, TokenizeError> {
+    let mut frames = Vec::new();
+    let mut joined: Option<Codes> = None;
+    for p in parts {
+        let codes = tokenize(model, p)?.codes();
+        frames.push((p.theta.frames, codes.steps * model.downsample()));
+        match &mut joined {
+            Some(j) => {
+                j.steps += codes.steps;
+                j.values.extend(codes.values);
+            }
+            None => joined = Some(codes),
+        }
+    }
+    let joined = joined.expect("at least one part");
+    let decoded = model.decode(&[&joined], &target.input)?.remove(0);
+    let row = target.input.joints() * FEATURES_PER_JOINT;
+    let mut values = Vec::with_capacity(decoded.len());
+    let mut at = 0;
+    for (kept, padded) in &frames {
+        values.extend_from_slice(&decoded[at * row..(at + kept) * row]);
+        at += padded;
+    }
+    Ok(Theta {
+        frames: frames.iter().map(|f| f.0).sum(),
+        joints: target.input.joints(),
+        values,
+        start_position: target.theta.start_position,
+    })
+}
+
+/// `a` then `b`; `b`'s first root displacement (0 in Theta) is its second, so the root
+/// keeps moving over the seam.
+fn concat(a: &Theta, b: &Theta) -> Theta {
+    let row = a.joints * FEATURES_PER_JOINT;
+    let mut values = a.values.clone();
+    values.extend_from_slice(&b.values);
+    if b.frames > 1 {
+        let at = a.frames * row;
+        let second: [f32; 3] = std::array::from_fn(|i| b.values[row + i]);
+        values[at..at + 3].copy_from_slice(&second);
+    }
+    Theta {
+        frames: a.frames + b.frames,
+        values,
+        ..a.clone()
+    }
+}
+
+/// [`concat`] with the `len` frames around the seam (half before it) blended linearly
+/// from `a` (its last frame held after its end) to `b` (its first held before its
+/// start), on every Theta channel.
+fn crossfade(a: &Theta, b: &Theta, len: usize) -> Theta {
+    let mut out = concat(a, b);
+    let row = a.joints * FEATURES_PER_JOINT;
+    let start = a.frames - len / 2;
+    let (a_rows, b_rows) = (
+        out.values[..a.frames * row].to_vec(),
+        out.values[a.frames * row..].to_vec(),
+    );
+    for k in 0..len {
+        let t = start + k;
+        let w = (k as f32 + 0.5) / len as f32;
+        let from = &a_rows[t.min(a.frames - 1) * row..][..row];
+        let to = &b_rows[t.saturating_sub(a.frames) * row..][..row];
+        for (i, v) in out.values[t * row..(t + 1) * row].iter_mut().enumerate() {
+            *v = (1.0 - w) * from[i] + w * to[i];
+        }
+    }
+    out
 }

@@ -221,7 +221,7 @@ fn reconstruct_prints_what_the_library_computes() {
     }
     // The written file is that Theta on the input's skeleton, in the input's units.
     let back = uvu::ingest::bvh::read_file(&out).unwrap().motion;
-    let want = uvu::tokenize::motion_on(&p, &theta, 30.0);
+    let want = uvu::tokenize::motion_on(&p, &theta, 30.0, false);
     assert_eq!(back.frames, p.theta.frames);
     assert!(uvu::features::max_position_error(&back, &want) < 1e-6 * p.clip.diameter_raw);
     // Its world positions over the input's diameter give back the errors' own positions.
@@ -722,7 +722,7 @@ fn denoise_keeps_frames_skeleton_and_with_the_flag_the_trajectory() {
     let dir = tempfile::tempdir().unwrap();
     let mut text = TextEncoder::load(&text::default_dir(), 1).unwrap();
     let p = uvu::tokenize::prepare(Path::new(&sample(WALK)), None, &mut text).unwrap();
-    let input = uvu::tokenize::motion_on(&p, &p.theta, 30.0);
+    let input = uvu::tokenize::motion_on(&p, &p.theta, 30.0, false);
     let root = |m: &uvu::Motion| -> Vec<[f64; 3]> {
         let (_, world) = m.world();
         (0..m.frames)
@@ -760,5 +760,144 @@ fn denoise_keeps_frames_skeleton_and_with_the_flag_the_trajectory() {
         }
         // The poses are the decoder's, not the input's.
         assert!(uvu::features::max_position_error(&back, &input) > 1e-3 * p.clip.diameter_raw);
+    }
+}
+
+/// The root's world position at every frame of a BVH file.
+fn root_path(path: &Path) -> Vec<glam::DVec3> {
+    let m = uvu::ingest::bvh::read_file(path).unwrap().motion;
+    let (_, world) = m.world();
+    (0..m.frames).map(|t| world[t * m.skeleton.len()]).collect()
+}
+
+#[test]
+fn compose_sums_the_frames_and_keeps_the_root_continuous_at_the_seam() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut text = TextEncoder::load(&text::default_dir(), 1).unwrap();
+    let mut cleaned = |name: &str| {
+        uvu::tokenize::prepare(Path::new(&sample(name)), None, &mut text)
+            .unwrap()
+            .clip
+    };
+    let (first, brisk, dog) = (
+        cleaned(WALK),
+        cleaned("cmu_07_12_brisk_walk.bvh").frames,
+        cleaned(DOG).frames,
+    );
+    let walk = first.frames;
+    for (second, want) in [
+        ("cmu_07_12_brisk_walk.bvh", walk + brisk),
+        (DOG, walk + dog),
+    ] {
+        for method in ["tokens", "concat", "crossfade"] {
+            let out = dir.path().join(format!("{method}-{second}.bvh"));
+            uvu(&[
+                "compose",
+                &sample(WALK),
+                &sample(second),
+                "-o",
+                s(&out),
+                "--method",
+                method,
+            ]);
+            let got = info(&out);
+            assert_eq!(got["frames"], want, "{method} {second}");
+            // On the first part's (cleaned) skeleton, the dog transferred onto it.
+            assert_eq!(got["joints"], first.joints());
+            // The root goes on from where the first part ends: its step over the seam is
+            // no longer than the longest step inside the parts (the second part's own
+            // start is elsewhere: the walks start metres apart).
+            let path = root_path(&out);
+            let steps: Vec<f64> = path.windows(2).map(|w| w[1].distance(w[0])).collect();
+            let seam = steps[walk - 1];
+            let inside = steps
+                .iter()
+                .enumerate()
+                .filter(|&(i, _)| i != walk - 1)
+                .map(|(_, &d)| d)
+                .fold(0.0, f64::max);
+            assert!(seam <= inside, "{method} {second}: seam {seam} > {inside}");
+        }
+    }
+    // The jump that placing the second walk at its own start would make, for scale.
+    let own = root_path(Path::new(&sample("cmu_07_12_brisk_walk.bvh")))[0];
+    let end = root_path(Path::new(&sample(WALK))).pop().unwrap();
+    assert!(own.distance(end) > 10.0, "{}", own.distance(end));
+}
+
+#[test]
+fn compose_refuses_what_it_cannot_join_with_the_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out.bvh");
+    let fails = |args: &[&str]| {
+        let o = Command::new(env!("CARGO_BIN_EXE_uvu"))
+            .args(args)
+            .output()
+            .unwrap();
+        assert!(!o.status.success(), "{args:?}");
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    let (walk, dog) = (sample(WALK), sample(DOG));
+    let why = fails(&["compose", &walk, "-o", s(&out)]);
+    assert!(why.contains("2 values") || why.contains("INPUTS"), "{why}");
+    let why = fails(&["compose", &walk, &dog, "-o", s(&out), "--blend", "4"]);
+    assert!(why.contains("--method crossfade"), "{why}");
+    // The dog has 30 frames at 30 fps after cleaning.
+    let why = fails(&[
+        "compose",
+        &walk,
+        &dog,
+        "-o",
+        s(&out),
+        "--method",
+        "crossfade",
+        "--blend",
+        "40",
+    ]);
+    assert!(
+        why.contains(DOG) && why.contains("fewer than the crossfade's 40"),
+        "{why}"
+    );
+    let missing = dir.path().join("missing.bvh");
+    let why = fails(&["compose", &walk, s(&missing), "-o", s(&out)]);
+    assert!(why.contains("missing.bvh"), "{why}");
+    assert!(!out.exists());
+}
+
+#[test]
+fn raw_skeleton_writes_every_joint_of_the_file_where_the_cleaned_ones_are() {
+    // The Labrador's cleaning folds the dummy root Bip01 and drops Bip01_Footsteps and
+    // the zero-length duplicates: 61 joints as read, fewer cleaned.
+    let dir = tempfile::tempdir().unwrap();
+    let dog = sample(DOG);
+    let raw = uvu::ingest::bvh::read_file(Path::new(&dog)).unwrap().motion;
+    let write = |flag: bool| {
+        let out = dir.path().join(format!("dog-{flag}.bvh"));
+        let mut args = vec!["denoise", dog.as_str(), "-o", s(&out)];
+        if flag {
+            args.push("--raw-skeleton");
+        }
+        uvu(&args);
+        uvu::ingest::bvh::read_file(&out).unwrap().motion
+    };
+    let (on_raw, cleaned) = (write(true), write(false));
+    assert_eq!(on_raw.skeleton.names, raw.skeleton.names);
+    assert_eq!(on_raw.skeleton.parents, raw.skeleton.parents);
+    assert_eq!(on_raw.skeleton.offsets, raw.skeleton.offsets);
+    assert!(cleaned.skeleton.len() < raw.skeleton.len());
+    assert_eq!(on_raw.frames, cleaned.frames);
+    // Every cleaned joint is, in the raw skeleton, where the cleaned output has it (to the
+    // BVH text's 6 decimals carried down the chain).
+    let ((_, a), (_, b)) = (on_raw.world(), cleaned.world());
+    let (n, m) = (on_raw.skeleton.len(), cleaned.skeleton.len());
+    let mut text = TextEncoder::load(&text::default_dir(), 1).unwrap();
+    let p = uvu::tokenize::prepare(Path::new(&dog), None, &mut text).unwrap();
+    let diameter = p.clip.diameter_raw;
+    for (j, name) in cleaned.skeleton.names.iter().enumerate() {
+        let r = raw.skeleton.names.iter().position(|x| x == name).unwrap();
+        for t in 0..cleaned.frames {
+            let d = a[t * n + r].distance(b[t * m + j]);
+            assert!(d < 1e-5 * diameter, "{name} frame {t}: {d}");
+        }
     }
 }

@@ -255,6 +255,59 @@ impl Clip {
         out
     }
 
+    /// This clip's motion on `raw`'s skeleton: the file's joints before cleaning, in the
+    /// same units (this clip [`Clip::in_raw_units`], `raw` as read). Each raw joint the
+    /// cleaning kept (found by raw name) takes this clip's world rotation; the others (a
+    /// dropped helper, a folded dummy root) keep their rotation of `raw`'s first frame
+    /// relative to their parent. The raw root is placed so that the first kept joint is
+    /// where this clip has it, so every kept joint keeps its world position when the raw
+    /// offsets are the cleaned ones (the passes move no joint). Frames and rate are this
+    /// clip's; only the root translates.
+    #[must_use]
+    pub fn on_raw_skeleton(&self, raw: &Clip) -> Clip {
+        let (n, m) = (self.joints(), raw.joints());
+        let (world, at) =
+            kinematics::forward_kinematics(&self.parents, &self.rotations, &self.translations);
+        let kept: Vec<Option<usize>> = raw
+            .names
+            .iter()
+            .map(|name| self.names.iter().position(|c| c == name))
+            .collect();
+        let anchor = kept.iter().position(Option::is_some);
+        let mut rotations = Vec::with_capacity(self.frames * m);
+        let mut translations = Vec::with_capacity(self.frames * m);
+        let (mut global, mut from_root) = (vec![DQuat::IDENTITY; m], vec![DVec3::ZERO; m]);
+        for t in 0..self.frames {
+            for r in 0..m {
+                let parent = raw.parents[r].map_or(DQuat::IDENTITY, |p| global[p]);
+                global[r] = kept[r].map_or(parent * raw.rotations[r], |c| world[t * n + c]);
+                rotations.push(parent.inverse() * global[r]);
+                if let Some(p) = raw.parents[r] {
+                    from_root[r] = from_root[p] + global[p] * raw.offsets[r];
+                }
+            }
+            let root = match anchor {
+                Some(a) => at[t * n + kept[a].expect("kept")] - from_root[a],
+                None => at[t * n],
+            };
+            translations.push(root);
+            translations.extend_from_slice(&raw.offsets[1..]);
+        }
+        Clip {
+            canonical: raw.names.clone(),
+            moving: (0..m).map(|j| j == 0).collect(),
+            frame_time_s: self.frame_time_s,
+            frames: self.frames,
+            rotations,
+            translations,
+            raw_start_frame: 0,
+            raw_step: 1.0,
+            diameter_raw: 1.0,
+            passes: Vec::new(),
+            ..raw.clone()
+        }
+    }
+
     /// A clip of frames `start..end` (clip frames).
     #[must_use]
     pub fn slice(&self, start: usize, end: usize) -> Clip {

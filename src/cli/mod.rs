@@ -142,8 +142,9 @@ pub fn chunk_files(text: &str) -> Result<usize, String> {
 
 /// Whether `err` comes from writing to a closed pipe (`uvu stats | head`).
 pub fn is_broken_pipe(err: &anyhow::Error) -> bool {
+    let pipe = |e: &std::io::Error| e.kind() == std::io::ErrorKind::BrokenPipe;
     err.chain().any(|e| {
-        e.downcast_ref::<std::io::Error>()
-            .is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe)
+        e.downcast_ref::<std::io::Error>().is_some_and(pipe)
+            || matches!(e.downcast_ref(), Some(uvu::fsio::FileError::Io { err, .. }) if pipe(err))
     })
 }

@@ -1,4 +1,5 @@
-//! The model commands: `uvu tokenize`, `decode`, `transfer`, `reconstruct`, `eval`.
+//! The model commands: `uvu tokenize`, `decode`, `transfer`, `reconstruct`, `denoise`,
+//! `compose`, `eval`.
 
 use std::path::{Path, PathBuf};
 
@@ -74,6 +75,16 @@ pub struct OutputArgs {
     force: bool,
 }
 
+/// The skeleton a written motion is on.
+#[derive(clap::Args)]
+pub struct SkeletonArgs {
+    /// Write on the file's own skeleton as read (every joint, with a dummy root or helper
+    /// joints the cleaning dropped, which keep their first frame's pose) instead of the
+    /// cleaned one.
+    #[arg(long)]
+    raw_skeleton: bool,
+}
+
 #[derive(clap::Args)]
 pub struct TokenizeArgs {
     /// The motion file (any format `uvu info` reads).
@@ -102,6 +113,8 @@ pub struct DecodeArgs {
     #[command(flatten)]
     pub output: OutputArgs,
     #[command(flatten)]
+    pub skeleton_args: SkeletonArgs,
+    #[command(flatten)]
     pub model: ModelArgs,
 }
 
@@ -122,6 +135,8 @@ pub struct TransferArgs {
     #[command(flatten)]
     pub output: OutputArgs,
     #[command(flatten)]
+    pub skeleton_args: SkeletonArgs,
+    #[command(flatten)]
     pub model: ModelArgs,
 }
 
@@ -135,9 +150,43 @@ pub struct DenoiseArgs {
     /// The file to write: .bvh, or .glb (glTF binary); - for BVH on stdout.
     #[command(flatten)]
     pub output: OutputArgs,
+    #[command(flatten)]
+    pub skeleton_args: SkeletonArgs,
     /// Keep the input's root trajectory exactly (only the poses come from the codes).
     #[arg(long)]
     pub keep_trajectory: bool,
+    #[command(flatten)]
+    pub model: ModelArgs,
+}
+
+/// How `uvu compose` makes each seam.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum JoinMethod {
+    /// The parts' codes one after the other, decoded together: the decoder makes it.
+    Tokens,
+    /// The motions one after the other (the root path goes on, the pose jumps).
+    Concat,
+    /// A linear blend over --blend frames centred on the seam.
+    Crossfade,
+}
+
+#[derive(clap::Args)]
+pub struct ComposeArgs {
+    /// The motion files in order, two or more (any readable format, each its first take);
+    /// the result is on the first one's skeleton, the others transferred onto it.
+    #[arg(required = true, num_args = 2..)]
+    pub inputs: Vec<PathBuf>,
+    /// The file to write: .bvh, or .glb (glTF binary); - for BVH on stdout.
+    #[command(flatten)]
+    pub output: OutputArgs,
+    #[command(flatten)]
+    pub skeleton_args: SkeletonArgs,
+    /// How each seam is made (concat and crossfade are the baselines to compare with).
+    #[arg(long, value_enum, default_value_t = JoinMethod::Tokens)]
+    pub method: JoinMethod,
+    /// The crossfade's length in frames, 1 to 1000 (with --method crossfade; default 8).
+    #[arg(long, value_name = "FRAMES", value_parser = super::positive, allow_hyphen_values = true)]
+    pub blend: Option<usize>,
     #[command(flatten)]
     pub model: ModelArgs,
 }
@@ -152,6 +201,8 @@ pub struct ReconstructArgs {
     /// The file to write: .bvh, or .glb (glTF binary); - for BVH on stdout.
     #[command(flatten)]
     pub output: OutputArgs,
+    #[command(flatten)]
+    pub skeleton_args: SkeletonArgs,
     #[command(flatten)]
     pub model: ModelArgs,
     /// Print the metrics as JSON on stdout.
@@ -269,7 +320,7 @@ pub fn decode(a: &DecodeArgs) -> Result<()> {
     let target = target.prepare(&mut text_encoder(args.threads)?)?;
     let theta = tokenize::decode(&mut model, &codes, &target)?;
     write_motion(
-        &tokenize::motion_on(&target, &theta, codes.fps),
+        &tokenize::motion_on(&target, &theta, codes.fps, a.skeleton_args.raw_skeleton),
         None,
         &output,
     )
@@ -288,7 +339,7 @@ pub fn transfer(a: &TransferArgs) -> Result<()> {
     let codes = tokenize::tokenize(&mut model, &source)?;
     let theta = tokenize::decode(&mut model, &codes, &target)?;
     write_motion(
-        &tokenize::motion_on(&target, &theta, codes.fps),
+        &tokenize::motion_on(&target, &theta, codes.fps, a.skeleton_args.raw_skeleton),
         None,
         &output,
     )
@@ -306,7 +357,7 @@ pub fn reconstruct(a: &ReconstructArgs) -> Result<()> {
     let p = read.prepare(&mut text_encoder(args.threads)?)?;
     let (theta, e) = tokenize::reconstruct(&mut model, &p)?;
     write_motion(
-        &tokenize::motion_on(&p, &theta, p.clip.fps()),
+        &tokenize::motion_on(&p, &theta, p.clip.fps(), a.skeleton_args.raw_skeleton),
         None,
         &output,
     )?;
@@ -336,7 +387,41 @@ pub fn denoise(a: &DenoiseArgs) -> Result<()> {
     let p = read.prepare(&mut text_encoder(a.model.threads)?)?;
     let theta = tokenize::denoise(&mut model, &p, a.keep_trajectory)?;
     write_motion(
-        &tokenize::motion_on(&p, &theta, p.clip.fps()),
+        &tokenize::motion_on(&p, &theta, p.clip.fps(), a.skeleton_args.raw_skeleton),
+        None,
+        &output,
+    )
+}
+
+/// `uvu compose`.
+pub fn compose(a: &ComposeArgs) -> Result<()> {
+    let output = motion_output(&a.output.output, a.output.force)?;
+    let join = match (a.method, a.blend) {
+        (JoinMethod::Crossfade, blend) => tokenize::Join::Crossfade(blend.unwrap_or(8)),
+        (_, Some(_)) => bail!("--blend is the crossfade's length: give --method crossfade"),
+        (JoinMethod::Tokens, None) => tokenize::Join::Tokens,
+        (JoinMethod::Concat, None) => tokenize::Join::Concat,
+    };
+    let inputs = a
+        .inputs
+        .iter()
+        .map(|path| Input::read(path, None))
+        .collect::<Result<Vec<_>>>()?;
+    let mut model = a.model.load()?;
+    let mut text = text_encoder(a.model.threads)?;
+    let parts = inputs
+        .into_iter()
+        .map(|input| Ok((input.path, input.prepare(&mut text)?)))
+        .collect::<Result<Vec<_>>>()?;
+    let theta = tokenize::compose(&mut model, &parts, join)?;
+    let first = &parts[0].1;
+    write_motion(
+        &tokenize::motion_on(
+            first,
+            &theta,
+            first.clip.fps(),
+            a.skeleton_args.raw_skeleton,
+        ),
         None,
         &output,
     )

@@ -393,7 +393,13 @@ impl Source {
                 let embed = embed_all(encoder(&mut text)?, s.canonical_names.iter().cloned())
                     .map_err(tokenize::TokenizeError::from)?;
                 let input = s.input(&embed);
-                Ok(Prepared { clip, theta, input })
+                let raw = clip.in_raw_units();
+                Ok(Prepared {
+                    clip,
+                    theta,
+                    input,
+                    raw,
+                })
             }
             Kind::File { path, takes } => {
                 let take = vec![takes[index].clone()];

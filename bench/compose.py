@@ -146,10 +146,14 @@ def main() -> None:
                 for key in ("jerk", "skate", "pose")
             }
             label = LABELS.get(k, k)
-            far = np.nanmean([x.get("far_jerk", np.nan) for x in r]) * 1e3
+            far = (
+                "-"
+                if k == "parts"
+                else f"{np.nanmean([x['far_jerk'] for x in r]) * 1e3:.2f}"
+            )
             print(
                 f"| {label} | {m['jerk'] * 1e3:.2f} | {m['skate'] * 1e3:.2f} | "
-                f"{'-' if k == 'parts' else f'{far:.2f}'} | {m['pose']:.4f} |"
+                f"{far} | {m['pose']:.4f} |"
             )
         wins = sum(
             t["jerk"] < min(c["jerk"], x["jerk"])

@@ -159,6 +159,9 @@ class RunConfig:
     # weights n_s^-balance, n_s the windows of the window's skeleton: 0 shuffles every window
     # once (the shipped models), 0.5 weighs by 1/sqrt(n_s), 1 gives every skeleton one share.
     balance: float = 0.0
+    # Bone-length jitter: each bone of a training window's skeleton scaled by a factor in
+    # [1 - bone_jitter, 1 + bone_jitter] (tokenizers only; 0 in the shipped models).
+    bone_jitter: float = 0.0
     seed: int = 0
     log_every: int = 25
     ckpt_every: int = 200
@@ -170,6 +173,8 @@ class RunConfig:
             raise ValueError(f"config {self.name}: rest_pose_prob must be in [0, 1]")
         if not 0.0 <= self.balance <= 1.0:
             raise ValueError(f"config {self.name}: balance must be in [0, 1]")
+        if not 0.0 <= self.bone_jitter < 1.0:
+            raise ValueError(f"config {self.name}: bone_jitter must be in [0, 1)")
 
     @property
     def variant(self) -> str:
@@ -330,6 +335,12 @@ NAMES["small-nec-rvq6-balanced"] = lambda: _ablation(
 )
 NAMES["small-nec-rvq6-lookup"] = lambda: _ablation(
     "small-nec-rvq6-lookup", lambda c: setattr(c.quantizer, "lookup_before_update", True)
+)
+NAMES["small-nec-rvq6-restpose"] = lambda: _ablation(
+    "small-nec-rvq6-restpose", lambda c: setattr(c, "rest_pose_prob", 0.5)
+)
+NAMES["small-nec-rvq6-bones"] = lambda: _ablation(
+    "small-nec-rvq6-bones", lambda c: setattr(c, "bone_jitter", 0.2)
 )
 for _r in (1, 2, 4, 6, 8):
     NAMES[f"small-nec-rvq{_r}"] = lambda r=_r: _small("nec", f"small-nec-rvq{r}", "rvq", r)

@@ -46,6 +46,14 @@ from .text_encoder import EmbeddingCache
 # "owo_pretrain", which loading needs without the trainer.
 
 
+def jitter_bones(offsets: torch.Tensor, jitter: float) -> torch.Tensor:
+    """Every bone of every skeleton (B, J, 3) scaled by its own factor in [1 - jitter,
+    1 + jitter]: other proportions for the same local rotations (Theta is unchanged, the
+    positions it gives move)."""
+    k = 1.0 + jitter * (2.0 * torch.rand(offsets.shape[:2], device=offsets.device) - 1.0)
+    return offsets * k.unsqueeze(-1)
+
+
 class TokenizerLoss(nn.Module):
     """NEC or zero-pad model; forward(batch) -> Theta, FK-position and commitment losses.
     Rest-pose randomization (paper appendix eqs 1-4) on a fraction of the training windows."""
@@ -66,6 +74,8 @@ class TokenizerLoss(nn.Module):
             pick = torch.rand(b, device=theta.device) < self.cfg.rest_pose_prob
             theta = torch.where(pick.view(b, 1, 1, 1), new_theta, theta)
             skel["offsets"] = torch.where(pick.view(b, 1, 1), new_off, skel["offsets"])
+        if self.training and self.cfg.bone_jitter > 0:
+            skel["offsets"] = jitter_bones(skel["offsets"], self.cfg.bone_jitter)
         out, _, commit, ppl = self.model(theta, skel)
         pos, _ = forward_kinematics(out, skel["parents"], skel["offsets"])
         ref, _ = forward_kinematics(theta, skel["parents"], skel["offsets"])

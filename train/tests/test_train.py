@@ -146,3 +146,15 @@ def test_max_minutes_pauses_with_a_checkpoint(data_dir, name_cache, tmp_path):
     assert "paused at step" in done.stdout
     state = torch.load(out / "ckpt.pt", weights_only=False)
     assert state["stage"] == "main" and 0 < state["step"] < 500
+
+
+def test_bone_jitter_scales_each_bone_within_its_bounds():
+    torch.manual_seed(0)
+    offsets = torch.randn(4, 30, 3)
+    out = T.jitter_bones(offsets, 0.2)
+    k = out.norm(dim=-1) / offsets.norm(dim=-1)
+    assert k.min() >= 0.8 - 1e-6 and k.max() <= 1.2 + 1e-6
+    assert k.std() > 0.05  # one factor per bone, not one per skeleton
+    # Directions kept: only the lengths change.
+    cos = torch.nn.functional.cosine_similarity(out, offsets, dim=-1)
+    assert torch.allclose(cos, torch.ones_like(cos), atol=1e-5)

@@ -162,6 +162,10 @@ class RunConfig:
     # Bone-length jitter: each bone of a training window's skeleton scaled by a factor in
     # [1 - bone_jitter, 1 + bone_jitter] (tokenizers only; 0 in the shipped models).
     bone_jitter: float = 0.0
+    # OwO pretraining on augmented skeletons: each drawn train skeleton is replaced, with
+    # this probability, by a variant (necro.data.augmented_skeleton: joints folded, bones
+    # scaled, a random rest pose). 0 in the shipped models.
+    owo_augment: float = 0.0
     seed: int = 0
     log_every: int = 25
     ckpt_every: int = 200
@@ -173,6 +177,8 @@ class RunConfig:
             raise ValueError(f"config {self.name}: rest_pose_prob must be in [0, 1]")
         if not 0.0 <= self.balance <= 1.0:
             raise ValueError(f"config {self.name}: balance must be in [0, 1]")
+        if not 0.0 <= self.owo_augment <= 1.0:
+            raise ValueError(f"config {self.name}: owo_augment must be in [0, 1]")
         if not 0.0 <= self.bone_jitter < 1.0:
             raise ValueError(f"config {self.name}: bone_jitter must be in [0, 1)")
 
@@ -338,6 +344,9 @@ NAMES["small-nec-rvq6-lookup"] = lambda: _ablation(
 )
 NAMES["small-nec-rvq6-restpose"] = lambda: _ablation(
     "small-nec-rvq6-restpose", lambda c: setattr(c, "rest_pose_prob", 0.5)
+)
+NAMES["small-nec-rvq6-owoaug"] = lambda: _ablation(
+    "small-nec-rvq6-owoaug", lambda c: setattr(c, "owo_augment", 0.5)
 )
 NAMES["small-nec-rvq6-bones"] = lambda: _ablation(
     "small-nec-rvq6-bones", lambda c: setattr(c, "bone_jitter", 0.2)

@@ -34,12 +34,18 @@ class Corpus:
         return [c for c in self.clips if c.split == split]
 
     def skeleton_batch(self, hashes: list[str]) -> dict:
-        b = D.skeleton_batch([self.skeletons[h] for h in hashes])
+        return self.batch_of([self.skeletons[h] for h in hashes])
+
+    def batch_of(self, skels: list[D.Skeleton]) -> dict:
+        """D.skeleton_batch with the LCA matrices (computed for a skeleton not in the
+        corpus, such as an augmented one)."""
+        b = D.skeleton_batch(skels)
         j = b["parents"].shape[1]
-        lca = torch.zeros(len(hashes), j, j, dtype=torch.long)
-        for i, h in enumerate(hashes):
-            n = self.skeletons[h].joints
-            lca[i, :n, :n] = self.lca[h]
+        lca = torch.zeros(len(skels), j, j, dtype=torch.long)
+        for i, s in enumerate(skels):
+            m = self.lca.get(s.hash)
+            m = torch.from_numpy(lca_matrix(s.parents)) if m is None else m
+            lca[i, : s.joints, : s.joints] = m
         b["lca"] = lca
         return b
 

@@ -47,6 +47,59 @@ def skeleton_splits(skeletons: dict[str, Skeleton], clips: list[Clip]) -> dict[s
     }
 
 
+def augmented_skeleton(
+    s: Skeleton, rng: np.random.Generator, collapse=0.15, jitter=0.2, turn_deg=30.0
+) -> Skeleton:
+    """Another skeleton from `s` for OwO pretraining: each single-child joint folded into
+    its child with probability `collapse` (the child keeps its rest position, so the rest
+    pose is unchanged), every bone scaled by a factor in [1 - jitter, 1 + jitter], then a
+    random rest pose (each joint's rest turned up to `turn_deg` about a random axis, the
+    offsets below it turned with it). Names and their embeddings follow the kept joints."""
+    parents, j = s.parents, s.joints
+    at = np.zeros((j, 3))  # rest positions: offsets summed from the root
+    for k in range(1, j):
+        at[k] = at[parents[k]] + s.offsets[k]
+    children = np.bincount(parents[parents >= 0], minlength=j)
+    keep = np.ones(j, dtype=bool)
+    keep[1:] = ~((children[1:] == 1) & (rng.random(j - 1) < collapse))
+    index = np.cumsum(keep) - 1
+    kept = np.flatnonzero(keep)
+    new_parents = np.full(len(kept), -1, dtype=np.int64)
+    offsets = np.zeros((len(kept), 3))
+    for n, k in enumerate(kept[1:], 1):
+        a = parents[k]
+        while not keep[a]:
+            a = parents[a]
+        new_parents[n] = index[a]
+        offsets[n] = at[k] - at[a]
+    offsets *= rng.uniform(1 - jitter, 1 + jitter, (len(kept), 1))
+    turns = [axis_angle_matrix(rng.normal(size=3), np.radians(turn_deg) * rng.random())]
+    for n in range(1, len(kept)):
+        p = new_parents[n]
+        offsets[n] = turns[p] @ offsets[n]
+        turns.append(
+            turns[p] @ axis_angle_matrix(rng.normal(size=3), np.radians(turn_deg) * rng.random())
+        )
+    emb = s.name_embeddings
+    return Skeleton(
+        hash=f"{s.hash}~",
+        names=[s.names[k] for k in kept],
+        canonical_names=[s.canonical_names[k] for k in kept],
+        parents=new_parents,
+        offsets=offsets.astype(np.float32),
+        subset=s.subset,
+        species=s.species,
+        name_embeddings=None if emb is None else emb[kept],
+    )
+
+
+def axis_angle_matrix(axis: np.ndarray, angle: float) -> np.ndarray:
+    """The rotation by `angle` (radians) about `axis` (Rodrigues)."""
+    x, y, z = axis / np.linalg.norm(axis)
+    k = np.array([[0, -z, y], [z, 0, -x], [-y, x, 0]])
+    return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * (k @ k)
+
+
 def skeleton_batch(skels: list[Skeleton]) -> dict[str, torch.Tensor]:
     """Pad skeletons to their largest J: name_emb (B, J, 384), parents (B, J) (padding -1),
     offsets (B, J, 3), mask (B, J) bool."""

@@ -152,8 +152,16 @@ def skeleton_batches(corpus: Corpus, cfg: RunConfig, dist: Dist, step: int):
     """Endless random batches of train skeletons (seeded by step and rank)."""
     train = sorted(h for h, s in corpus.skel_split.items() if s == "train")
     rng = random.Random(cfg.seed * 7919 + step * 31 + dist.rank)
+    augment = np.random.default_rng(cfg.seed * 7919 + step * 31 + dist.rank)
     while True:
-        yield corpus.skeleton_batch([rng.choice(train) for _ in range(cfg.owo_optim.batch_size)])
+        skels = [corpus.skeletons[rng.choice(train)] for _ in range(cfg.owo_optim.batch_size)]
+        if cfg.owo_augment > 0:
+            pick = augment.random(len(skels)) < cfg.owo_augment
+            skels = [
+                D.augmented_skeleton(s, augment) if p else s
+                for s, p in zip(skels, pick, strict=True)
+            ]
+        yield corpus.batch_of(skels)
 
 
 def window_batches(corpus, clips, cfg, dist, step, window, multiple, extra=None):

@@ -1,5 +1,7 @@
 """The dataset over real shards (the dev build), and the evaluator's labels."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -205,3 +207,39 @@ def test_held_out_skeletons_are_test_even_without_clips(shards):
     assert not set(held) & train
     # The dev build keeps skeletons of too-short OpenCollar files, held out with the corpus.
     assert any(h not in with_clips for h in held)
+
+
+def rest_positions(parents, offsets):
+    at = np.zeros((len(parents), 3))
+    for k in range(1, len(parents)):
+        at[k] = at[parents[k]] + offsets[k]
+    return at
+
+
+def test_augmented_skeletons_fold_scale_and_turn(shards):
+    skeletons, _ = shards
+    s = max(skeletons.values(), key=lambda s: s.joints)
+    emb = np.arange(s.joints, dtype=np.float32)[:, None].repeat(4, 1)
+    s = dataclasses.replace(s, name_embeddings=emb)
+    rng = np.random.default_rng(0)
+    # Folding alone keeps every kept joint at its rest position.
+    folded = D.augmented_skeleton(s, rng, collapse=1.0, jitter=0.0, turn_deg=0.0)
+    assert folded.joints < s.joints
+    kept = [s.canonical_names.index(n) for n in folded.canonical_names]
+    assert np.allclose(
+        rest_positions(folded.parents, folded.offsets),
+        rest_positions(s.parents, s.offsets)[kept],
+        atol=1e-5,
+    )
+    assert (folded.parents[1:] < np.arange(1, folded.joints)).all()
+    assert np.array_equal(folded.name_embeddings[:, 0], np.array(kept, dtype=np.float32))
+    # A rest turn keeps the bone lengths, and moves the joints.
+    turned = D.augmented_skeleton(s, rng, collapse=0.0, jitter=0.0, turn_deg=30.0)
+    lengths = np.linalg.norm(s.offsets, axis=1)
+    assert np.allclose(np.linalg.norm(turned.offsets, axis=1), lengths, atol=1e-5)
+    assert not np.allclose(turned.offsets, s.offsets, atol=1e-3)
+    # Scaling keeps the directions, each bone by its own factor within the bounds.
+    scaled = D.augmented_skeleton(s, rng, collapse=0.0, jitter=0.2, turn_deg=0.0)
+    bones = lengths > 1e-6
+    k = np.linalg.norm(scaled.offsets, axis=1)[bones] / lengths[bones]
+    assert k.min() >= 0.8 - 1e-5 and k.max() <= 1.2 + 1e-5 and k.std() > 0.05

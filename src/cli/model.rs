@@ -174,7 +174,7 @@ pub enum JoinMethod {
 pub struct ComposeArgs {
     /// The motion files in order, two or more (any readable format, each its first take);
     /// the result is on the first one's skeleton, the others transferred onto it.
-    #[arg(required = true, num_args = 2..)]
+    #[arg(required = true, num_args = 2.., value_name = "FILE")]
     pub inputs: Vec<PathBuf>,
     /// The file to write: .bvh, or .glb (glTF binary); - for BVH on stdout.
     #[command(flatten)]

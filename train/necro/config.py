@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
-KINDS = ("owo", "nec", "zeropad", "evaluator")
+KINDS = ("owo", "nec", "zeropad", "evaluator", "generator")
 
 
 @dataclass
@@ -120,6 +120,20 @@ class EvaluatorConfig:
 
 
 @dataclass
+class GeneratorConfig:
+    """The text-to-motion generator over a tokenizer's codes (necro.generator)."""
+
+    tokenizer: str = "models/nec-rvq6"  # the tokenizer folder whose codes it generates
+    dim: int = 256
+    layers: int = 4
+    heads: int = 4
+    ff: int = 4  # feed-forward width, times dim
+    dropout: float = 0.1
+    max_steps: int = 64  # code steps (frames / downsample) a motion may have
+    cond_drop: float = 0.1  # share of steps without the caption (classifier-free guidance)
+
+
+@dataclass
 class OptimConfig:
     iters: int = 2000
     batch_size: int = 16
@@ -151,6 +165,7 @@ class RunConfig:
     tat: TATConfig = field(default_factory=TATConfig)
     quantizer: QuantizerConfig = field(default_factory=QuantizerConfig)
     evaluator: EvaluatorConfig = field(default_factory=EvaluatorConfig)
+    generator: GeneratorConfig = field(default_factory=GeneratorConfig)
     optim: OptimConfig = field(default_factory=OptimConfig)
     owo_optim: OptimConfig = field(default_factory=lambda: OptimConfig(iters=1000, lr=5e-4))
     loss: LossConfig = field(default_factory=LossConfig)
@@ -184,9 +199,10 @@ class RunConfig:
 
     @property
     def variant(self) -> str:
-        """CONTRACTS.md "Models" variant: nec-rvq, nec-vq, zeropad-rvq or evaluator."""
-        if self.kind == "evaluator":
-            return "evaluator"
+        """CONTRACTS.md "Models" variant: nec-rvq, nec-vq, zeropad-rvq, evaluator or
+        generator."""
+        if self.kind in ("evaluator", "generator"):
+            return self.kind
         if self.kind == "zeropad":
             return "zeropad-rvq"
         return f"nec-{self.quantizer.type}"
@@ -201,6 +217,7 @@ class RunConfig:
             "tat": TATConfig,
             "quantizer": QuantizerConfig,
             "evaluator": EvaluatorConfig,
+            "generator": GeneratorConfig,
             "optim": OptimConfig,
             "owo_optim": OptimConfig,
             "loss": LossConfig,
@@ -310,7 +327,22 @@ def _evaluator(cfg: RunConfig) -> RunConfig:
     return cfg
 
 
+def _generator(name: str, gen: GeneratorConfig, optim: OptimConfig) -> RunConfig:
+    return RunConfig(name=name, kind="generator", generator=gen, optim=optim, rest_pose_prob=0.0)
+
+
 NAMES = {
+    # Sized for at most 60 minutes on the 2-core CPU (issue 20).
+    "small-generator": lambda: _generator(
+        "small-generator",
+        GeneratorConfig(dim=128, layers=3, heads=4),
+        OptimConfig(iters=3000, batch_size=32, lr=5e-4, lr_min=5e-5, warmup=100),
+    ),
+    "paper-generator": lambda: _generator(
+        "paper-generator",
+        GeneratorConfig(dim=384, layers=8, heads=6),
+        OptimConfig(iters=50000, batch_size=64, lr=2e-4, lr_min=2e-5, warmup=2000),
+    ),
     "small-owo": lambda: _small("owo", "small-owo"),
     "small-nec-vq": lambda: _small("nec", "small-nec-vq", "vq", 1),
     "small-zeropad-rvq6": lambda: _small("zeropad", "small-zeropad-rvq6"),

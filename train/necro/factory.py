@@ -9,6 +9,7 @@ from torch import nn
 from .config import RunConfig
 from .corpus import Corpus
 from .evaluator import Evaluator
+from .generator import Generator
 from .owo import OwO, PretextHeads
 from .tat import NEC
 from .zeropad import ZeroPad
@@ -39,8 +40,31 @@ def build_main(cfg: RunConfig, corpus: Corpus | None, extra: dict):
     the checkpoint), so that loading needs no corpus."""
     if cfg.kind == "nec":
         return NEC(cfg.owo, cfg.tat, cfg.quantizer)
+    if cfg.kind == "generator":
+        # The tokenizer's codebook, kept in `extra` as the zero-pad width is.
+        if "codebook" not in extra:
+            q = tokenizer_info(cfg)["quantizer"]
+            extra.update(codebook=q["codebook_size"], depth=q["depth"])
+        return Generator(cfg.generator, extra["codebook"], extra["depth"])
     if cfg.kind == "zeropad":
         if "max_joints" not in extra:
             extra["max_joints"] = max(c.theta.shape[1] for c in corpus.clips_of("train"))
         return ZeroPad(cfg.tat, cfg.quantizer, extra["max_joints"])
     return Evaluator(cfg.owo, cfg.evaluator)
+
+
+def tokenizer_info(cfg: RunConfig) -> dict:
+    """model.json of the generator's tokenizer (a folder, relative to the repository root
+    when not absolute)."""
+    import json
+    from pathlib import Path
+
+    d = Path(cfg.generator.tokenizer)
+    if not d.is_absolute():
+        d = Path(__file__).resolve().parents[2] / d
+    path = d / "model.json"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: the generator's tokenizer has no model.json")
+    info = json.loads(path.read_text())
+    info["dir"] = str(d)
+    return info

@@ -34,7 +34,8 @@ from .config import RunConfig, named
 from .corpus import Corpus
 from .dist import Dist
 from .evaluator import Evaluator
-from .factory import OwOPretrain, build_main
+from .factory import OwOPretrain, build_main, tokenizer_info
+from .generator import GeneratorLoss, code_batches, encode_clips
 from .geometry import forward_kinematics, randomize_rest_pose
 from .layers import masked_mse
 from .report import owo_report, tokenizer_report
@@ -162,6 +163,29 @@ def skeleton_batches(corpus: Corpus, cfg: RunConfig, dist: Dist, step: int):
                 for s, p in zip(skels, pick, strict=True)
             ]
         yield corpus.batch_of(skels)
+
+
+def generator_batches(corpus: Corpus, cfg: RunConfig, clips, out: Path, state: dict):
+    """Batches of the codes of the captioned clips (encoded once by the tokenizer, cached
+    in the run's cache), each with one of its captions' embeddings."""
+    clips = [c for c in clips if c.texts and len(c.theta) >= 4]
+    path = out / "cache" / "codes.npz"
+    cached = dict(np.load(path)) if path.exists() else {}
+    missing = [c for c in clips if c.id not in cached]
+    if missing:
+        info = tokenizer_info(cfg)
+        cached.update(encode_clips(missing, corpus.skeletons, Path(info["dir"])))
+        np.savez(path, **cached)
+    steps = cfg.generator.max_steps
+    codes = [cached[c.id][:steps] for c in clips]
+    vocab = sorted({t for c in clips for t in c.texts})
+    emb = EmbeddingCache(out / "cache" / "captions.npz").get(vocab)
+    index = {t: i for i, t in enumerate(vocab)}
+    texts = [emb[[index[t] for t in c.texts]] for c in clips]
+    # Code-step lengths of the training clips: what `uvu generate` samples a length from.
+    state["extra"]["lengths"] = sorted(len(c) for c in codes)
+    state["extra"]["captions"] = {"clips": len(clips), "distinct": len(vocab)}
+    return code_batches(codes, texts, cfg.optim.batch_size, cfg.seed, state["step"])
 
 
 def window_batches(corpus, clips, cfg, dist, step, window, multiple, extra=None):
@@ -292,7 +316,8 @@ def train(
     }
     if ckpt.exists():
         saved = torch.load(ckpt, map_location="cpu", weights_only=False)
-        if saved["config"] != cfg.to_dict():
+        # Read through from_dict, so that fields added since (at their defaults) agree.
+        if RunConfig.from_dict(saved["config"]).to_dict() != cfg.to_dict():
             raise ValueError(
                 f"{ckpt}: written by another config ({saved['config']['name']}); "
                 "use another --out or the same config"
@@ -328,8 +353,8 @@ def train(
             save_atomic({k: v for k, v in state.items() if k != "modules"}, ckpt)
     if cfg.kind == "owo":
         state["stage"] = "done"
-    if cfg.kind == "zeropad" and state["stage"] == "owo":
-        state["stage"] = "main"  # the baseline has no OwO
+    if cfg.kind in ("zeropad", "generator") and state["stage"] == "owo":
+        state["stage"] = "main"  # the baseline and the generator have no OwO
     if state["stage"] == "main":
         model = build_main(cfg, corpus, state["extra"])
         if hasattr(model, "owo"):
@@ -342,7 +367,10 @@ def train(
         train_clips = corpus.clips_of("train")
         # The skeletons this model is trained on: what `uvu eval` counts as seen.
         state["extra"]["train_skeletons"] = sorted({c.skeleton for c in train_clips})
-        if cfg.kind == "evaluator":
+        if cfg.kind == "generator":
+            loss_mod = GeneratorLoss(model, cfg.generator)
+            batches = generator_batches(corpus, cfg, train_clips, out, state)
+        elif cfg.kind == "evaluator":
             loss_mod = EvaluatorLoss(model)
             labels = corpus.labels(train_clips)
             keep = [i for i, lab in enumerate(labels) if lab]

@@ -6,7 +6,9 @@ import os
 import shutil
 import subprocess
 import sys
+from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
@@ -14,6 +16,7 @@ from necro import data as D
 from necro import train as T
 from necro.config import (
     EvaluatorConfig,
+    GeneratorConfig,
     OptimConfig,
     OwOConfig,
     QuantizerConfig,
@@ -21,6 +24,8 @@ from necro.config import (
     TATConfig,
 )
 from necro.text_encoder import EmbeddingCache
+
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def tiny(kind="nec", iters=6, owo_iters=3):
@@ -158,3 +163,26 @@ def test_bone_jitter_scales_each_bone_within_its_bounds():
     # Directions kept: only the lengths change.
     cos = torch.nn.functional.cosine_similarity(out, offsets, dim=-1)
     assert torch.allclose(cos, torch.ones_like(cos), atol=1e-5)
+
+
+def test_the_generator_trains_on_the_codes_of_the_captioned_clips(data_dir, tmp_path):
+    cfg = RunConfig(
+        name="tiny-generator",
+        kind="generator",
+        generator=GeneratorConfig(dim=16, layers=1, heads=2, max_steps=64),
+        optim=OptimConfig(iters=3, batch_size=4, lr=1e-3, lr_min=1e-4, warmup=1),
+        rest_pose_prob=0.0,
+        log_every=1,
+    )
+    state = T.train(cfg, data_dir, tmp_path / "gen")
+    assert state["stage"] == "done" and state["step"] == 3
+    extra = state["extra"]
+    shipped = json.loads((ROOT / "models/nec-rvq6/model.json").read_text())["quantizer"]
+    assert (extra["codebook"], extra["depth"]) == (shipped["codebook_size"], shipped["depth"])
+    captioned = [c for c in D.read_clips(data_dir, ("train",)) if c.texts]
+    assert extra["captions"]["clips"] == len(captioned) > 0
+    assert len(extra["lengths"]) == len(captioned)
+    codes = dict(np.load(tmp_path / "gen" / "cache" / "codes.npz"))
+    c = captioned[0]
+    assert codes[c.id].shape == (-(-len(c.theta) // 4), shipped["depth"])
+    assert codes[c.id].min() >= 0 and codes[c.id].max() < shipped["codebook_size"]

@@ -128,7 +128,6 @@ class GeneratorConfig:
     layers: int = 4
     heads: int = 4
     ff: int = 4  # feed-forward width, times dim
-    dropout: float = 0.1
     max_steps: int = 64  # code steps (frames / downsample) a motion may have
     cond_drop: float = 0.1  # share of steps without the caption (classifier-free guidance)
 

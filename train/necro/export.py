@@ -10,6 +10,10 @@ Files per kind (dynamic batch, T and J; float32 unless said):
 - zeropad:   encoder.onnx  (theta) -> codes;  decoder.onnx (codes, parents) -> theta
 - evaluator: owo.onnx, motion.onnx (theta + skeleton -> embedding), text.onnx (MiniLM
              text_embedding (B, 384) -> embedding)
+- generator: masked.onnx   (tokens int64 (B, S), text_embedding, keep bool (B,), pad bool
+                           (B, S)) -> logits (B, S, K) of the first RVQ layer
+             residual.onnx (codes int64 (B, S, R), layer int64 (B,), text_embedding, keep,
+                           pad) -> logits (B, S, K) of that layer (from the layers below it)
 theta is (B, T, J, 9) as in the shards; T must be a multiple of `downsample` (pad by
 repeating the last frame with zero displacement, crop after decoding). name_embeddings are
 MiniLM (models/text-encoder) of the canonical joint names, as written. Every export is
@@ -109,6 +113,43 @@ class _Text(nn.Module):
 
     def forward(self, text_embedding):
         return self.m.text(text_embedding)
+
+
+class _Masked(nn.Module):
+    def __init__(self, m):
+        super().__init__()
+        self.m = m
+
+    def forward(self, tokens, text_embedding, keep, pad):
+        return self.m.masked(tokens, text_embedding, keep, pad)
+
+
+class _Residual(nn.Module):
+    def __init__(self, m):
+        super().__init__()
+        self.m = m
+
+    def forward(self, codes, layer, text_embedding, keep, pad):
+        return self.m.residual(codes, layer, text_embedding, keep, pad)
+
+
+def generator_args(model, t: int, b: int, seed: int, residual: bool) -> dict:
+    """Inputs of the generator's transformers: b clips of up to t steps (the last ones
+    padded), one of them without its caption."""
+    g = torch.Generator().manual_seed(seed)
+    k, depth = model.masked.codebook, model.residual.depth
+    lengths = torch.randint(1, t + 1, (b,), generator=g)
+    lengths[0] = t
+    pad = torch.arange(t)[None] >= lengths[:, None]
+    keep = torch.ones(b, dtype=torch.bool)
+    keep[-1] = False
+    text = torch.nn.functional.normalize(torch.randn(b, NAME_DIM, generator=g), dim=-1)
+    if residual:
+        codes = torch.randint(0, k, (b, t, depth), generator=g)
+        layer = torch.randint(1, depth, (b,), generator=g)
+        return {"codes": codes, "layer": layer, "text_embedding": text, "keep": keep, "pad": pad}
+    tokens = torch.randint(0, k + 1, (b, t), generator=g).masked_fill(pad, k + 1)
+    return {"tokens": tokens, "text_embedding": text, "keep": keep, "pad": pad}
 
 
 def sample_skeleton(j: int, seed: int) -> dict[str, torch.Tensor]:
@@ -267,6 +308,25 @@ def export_models(cfg: RunConfig, owo, model, out: Path) -> dict:
             ["theta"],
             {**code_axes, "parents": {0: "batch", 1: "joints"}, **theta_axes},
         )
+    elif cfg.kind == "generator":
+        step_axes = {0: "batch", 1: "steps"}
+        axes = {"text_embedding": {0: "batch"}, "keep": {0: "batch"}, "pad": step_axes}
+        for role, wrapper, residual, first in [
+            ("masked", _Masked(model), False, {"tokens": step_axes}),
+            ("residual", _Residual(model), True, {"codes": step_axes, "layer": {0: "batch"}}),
+        ]:
+            _export(
+                wrapper,
+                generator_args(model, 8, 3, 0, residual),
+                ["logits"],
+                {**first, **axes, "logits": step_axes},
+                out / f"{role}.onnx",
+            )
+            check = generator_args(model, 11, 4, 1, residual)
+            files[role] = (
+                f"{role}.onnx",
+                _parity(wrapper, check, ["logits"], out / f"{role}.onnx"),
+            )
     elif cfg.kind == "evaluator":
         both(
             "motion",
@@ -297,7 +357,7 @@ def export_models(cfg: RunConfig, owo, model, out: Path) -> dict:
 
 
 def model_json(cfg: RunConfig, files: dict, out: Path, default: bool, extra: dict) -> dict:
-    kind = "evaluator" if cfg.kind == "evaluator" else ("owo" if cfg.kind == "owo" else "tokenizer")
+    kind = cfg.kind if cfg.kind in ("evaluator", "owo", "generator") else "tokenizer"
     meta = {
         "kind": kind,
         "default": default,
@@ -325,6 +385,16 @@ def model_json(cfg: RunConfig, files: dict, out: Path, default: bool, extra: dic
         meta["max_joints"] = extra["max_joints"]
     if cfg.kind == "evaluator":
         meta["embedding_dim"] = cfg.evaluator.dim
+    if cfg.kind == "generator":
+        k = extra["codebook"]
+        meta.pop("name_embeddings")
+        meta.pop("theta")
+        meta["tokenizer"] = Path(cfg.generator.tokenizer).name
+        meta["quantizer"] = {"depth": extra["depth"], "codebook_size": k}
+        meta["tokens"] = {"mask": k, "pad": k + 1}
+        meta["max_steps"] = cfg.generator.max_steps
+        meta["lengths"] = extra["lengths"]
+        meta["text_embedding"] = "all-MiniLM-L6-v2 (models/text-encoder) of the caption"
     return meta
 
 

@@ -18,6 +18,7 @@ from torch import nn
 
 from . import data as D
 from .config import GeneratorConfig
+from .layers import Attention
 
 
 def mask_id(codebook: int) -> int:
@@ -38,18 +39,16 @@ class Conditioned(nn.Module):
         self.cond = nn.Linear(text_dim, d)
         self.null = nn.Parameter(torch.zeros(d))
         self.pos = nn.Parameter(0.02 * torch.randn(1, cfg.max_steps + 1, d))
-        layer = nn.TransformerEncoderLayer(
-            d, cfg.heads, cfg.ff * d, cfg.dropout, batch_first=True, norm_first=True
-        )
-        self.body = nn.TransformerEncoder(layer, cfg.layers, enable_nested_tensor=False)
+        self.body = nn.ModuleList(Attention(d, cfg.heads, cfg.ff) for _ in range(cfg.layers))
         self.norm = nn.LayerNorm(d)
 
     def forward(self, x, text, keep, pad):
         """x (B, T, d) token embeddings, text (B, D), keep (B,) bool, pad (B, T) bool."""
-        c = torch.where(keep[:, None], self.cond(text), self.null.expand(len(text), -1))
+        c = torch.where(keep[:, None], self.cond(text), self.null)
         h = torch.cat([c[:, None], x], 1) + self.pos[:, : x.shape[1] + 1]
-        free = torch.zeros_like(pad[:, :1])
-        h = self.body(h, src_key_padding_mask=torch.cat([free, pad], 1))
+        real = torch.cat([torch.ones_like(pad[:, :1]), ~pad], 1)
+        for block in self.body:
+            h = block(h, real)
         return self.norm(h[:, 1:])
 
 

@@ -13,6 +13,7 @@ import pytest
 import torch
 
 from necro import data as D
+from necro import export
 from necro import train as T
 from necro.config import (
     EvaluatorConfig,
@@ -186,3 +187,10 @@ def test_the_generator_trains_on_the_codes_of_the_captioned_clips(data_dir, tmp_
     c = captioned[0]
     assert codes[c.id].shape == (-(-len(c.theta) // 4), shipped["depth"])
     assert codes[c.id].min() >= 0 and codes[c.id].max() < shipped["codebook_size"]
+    # Exported: both transformers agree with onnxruntime on other lengths and batch sizes.
+    export.main([str(tmp_path / "gen"), "--out", str(tmp_path / "generator")])
+    meta = json.loads((tmp_path / "generator" / "model.json").read_text())
+    assert meta["kind"] == "generator" and meta["tokenizer"] == "nec-rvq6"
+    assert meta["tokens"] == {"mask": shipped["codebook_size"], "pad": shipped["codebook_size"] + 1}
+    assert set(meta["parity"]) == {"masked.onnx", "residual.onnx"}
+    assert max(meta["parity"].values()) < 1e-4

@@ -34,6 +34,7 @@ LAYERS: list[tuple[str, list[str]]] = [
     ("dataset", ["dataset"]),
     ("metrics", ["metrics"]),
     ("tokenize", ["tokenize"]),
+    ("generate", ["generate"]),
     ("search", ["search"]),
     ("look", ["look"]),
     ("cli", ["main", "cli"]),

@@ -28,6 +28,8 @@ pub mod clean;
 pub mod dataset;
 pub mod features;
 pub mod fsio;
+#[cfg(feature = "dataset")]
+pub mod generate;
 pub mod ingest;
 pub mod kinematics;
 #[cfg(feature = "look")]

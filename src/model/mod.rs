@@ -4,6 +4,7 @@
 //! the CPU, or on CUDA when the loaded runtime has that execution provider (the
 //! onnxruntime-gpu wheel) and `UVU_DEVICE` is not `cpu` ([`device`]).
 
+pub mod generator;
 pub mod text;
 pub mod tokenizer;
 

@@ -42,6 +42,15 @@ pub struct ModelInfo {
     /// (None where model.json does not list them).
     #[serde(default)]
     pub train_skeletons: Option<Vec<String>>,
+    /// A generator's tokenizer (its folder name under models/).
+    #[serde(default)]
+    pub tokenizer: Option<String>,
+    /// A generator's longest motion, in code steps.
+    #[serde(default)]
+    pub max_steps: Option<usize>,
+    /// A generator's training motions' lengths in code steps (what a length is drawn from).
+    #[serde(default)]
+    pub lengths: Option<Vec<usize>>,
     /// The folder it was read from.
     #[serde(skip)]
     pub dir: PathBuf,
@@ -102,11 +111,11 @@ impl ModelInfo {
             })
     }
 
-    fn session(&self, role: &str, threads: usize) -> Result<Session, ModelError> {
+    pub(super) fn session(&self, role: &str, threads: usize) -> Result<Session, ModelError> {
         session(&self.file(role)?, threads)
     }
 
-    fn err(&self, message: String) -> ModelError {
+    pub(super) fn err(&self, message: String) -> ModelError {
         ModelError::Model {
             path: self.dir.display().to_string(),
             message,
@@ -246,7 +255,7 @@ impl SkeletonTensors {
     }
 }
 
-fn ort_err(info: &ModelInfo) -> impl Fn(ort::Error) -> ModelError + '_ {
+pub(super) fn ort_err(info: &ModelInfo) -> impl Fn(ort::Error) -> ModelError + '_ {
     move |e| info.err(e.to_string())
 }
 

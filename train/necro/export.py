@@ -38,7 +38,7 @@ from torch import nn
 from .checkpoint import load_run
 from .config import RunConfig
 from .evaluator import Evaluator
-from .factory import build_main
+from .factory import build_main, tokenizer_info
 from .tat import NEC
 from .text_encoder import DIM as NAME_DIM
 from .zeropad import ZeroPad
@@ -390,7 +390,8 @@ def model_json(cfg: RunConfig, files: dict, out: Path, default: bool, extra: dic
         meta.pop("name_embeddings")
         meta.pop("theta")
         meta["tokenizer"] = Path(cfg.generator.tokenizer).name
-        meta["quantizer"] = {"depth": extra["depth"], "codebook_size": k}
+        q = tokenizer_info(cfg)["quantizer"]
+        meta["quantizer"] = {"type": q["type"], "depth": extra["depth"], "codebook_size": k}
         meta["tokens"] = {"mask": k, "pad": k + 1}
         meta["max_steps"] = cfg.generator.max_steps
         meta["lengths"] = extra["lengths"]

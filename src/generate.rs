@@ -10,10 +10,12 @@
 
 use std::f64::consts::FRAC_PI_2;
 
+use crate::features::Theta;
 use crate::metrics::embedding::Rng;
-use crate::model::ModelError;
-use crate::model::generator::CodeModel;
+use crate::model::generator::{CodeModel, Generator};
 use crate::model::tokenizer::Codes;
+use crate::model::{ModelError, ModelInfo, Tokenizer};
+use crate::tokenize::{CodesFile, Prepared, TokenizeError, decode, tokenize};
 
 /// How codes are drawn.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -161,6 +163,118 @@ pub fn sample(
         depth,
         values: codes,
     })
+}
+
+/// The code steps of a motion: `seconds` at `fps` (rounded, at least one step), or one
+/// of the generator's training lengths drawn by `seed`; never more than it was trained on.
+pub fn steps_for(
+    info: &ModelInfo,
+    seconds: Option<f64>,
+    fps: f64,
+    r: usize,
+    seed: u64,
+) -> Result<usize, String> {
+    let max = info.max_steps.unwrap_or(usize::MAX);
+    let steps = match seconds {
+        Some(s) => ((s * fps / r as f64).round() as usize).max(1),
+        None => match info.lengths.as_deref() {
+            Some(l) if !l.is_empty() => l[Rng::new(seed).below(l.len())],
+            _ => {
+                return Err(format!(
+                    "{}: model.json lists no lengths: give --seconds",
+                    info.name
+                ));
+            }
+        },
+    };
+    if steps > max {
+        return Err(format!(
+            "{} steps of {r} frames ({:.1} s at {fps} fps) is longer than the generator's {max}",
+            steps,
+            (steps * r) as f64 / fps
+        ));
+    }
+    Ok(steps)
+}
+
+/// A motion of `steps` code steps generated for the generator's caption and decoded by its
+/// tokenizer on `target`'s skeleton, starting where the target's root stands.
+pub fn generate(
+    generator: &mut Generator,
+    tokenizer: &mut Tokenizer,
+    target: &Prepared,
+    steps: usize,
+    s: &Sampling,
+) -> Result<Theta, TokenizeError> {
+    let codes = sample(generator, &vec![None; steps], s)?;
+    decode_codes(tokenizer, &codes, steps * tokenizer.downsample(), target)
+}
+
+/// `start` then `frames` generated frames then `end`, on `target`'s skeleton: the ends'
+/// codes (each on its own skeleton) fixed, the middle's steps masked and generated around
+/// them. The frames are `start`'s + `frames` + `end`'s (the padding of each dropped).
+pub fn inbetween(
+    generator: &mut Generator,
+    tokenizer: &mut Tokenizer,
+    [start, end]: [&Prepared; 2],
+    frames: usize,
+    target: &Prepared,
+    s: &Sampling,
+) -> Result<Theta, TokenizeError> {
+    let r = tokenizer.downsample();
+    let (a, b) = (tokenize(tokenizer, start)?, tokenize(tokenizer, end)?);
+    let middle = frames.div_ceil(r).max(1);
+    let rows = a.codes.iter().map(|c| Some(c.clone()));
+    let fixed: Vec<Option<Vec<i64>>> = rows
+        .chain(std::iter::repeat_n(None, middle))
+        .chain(b.codes.iter().map(|c| Some(c.clone())))
+        .collect();
+    if let Some(max) = generator.info.max_steps
+        && fixed.len() > max
+    {
+        return Err(TokenizeError::Invalid(format!(
+            "{} + {middle} + {} steps is longer than the generator's {max}",
+            a.codes.len(),
+            b.codes.len()
+        )));
+    }
+    let codes = sample(generator, &fixed, s)?;
+    let all = decode_codes(tokenizer, &codes, codes.steps * r, target)?;
+    // Each part's frames, its padding dropped.
+    let row = all.joints * crate::features::FEATURES_PER_JOINT;
+    let mut values = Vec::with_capacity(all.values.len());
+    let mut at = 0;
+    for (kept, steps) in [
+        (a.frames, a.codes.len()),
+        (frames, middle),
+        (b.frames, b.codes.len()),
+    ] {
+        values.extend_from_slice(&all.values[at * row..(at + kept) * row]);
+        at += steps * r;
+    }
+    Ok(Theta {
+        frames: a.frames + frames + b.frames,
+        values,
+        ..all
+    })
+}
+
+/// `codes` decoded by the tokenizer on `target`, `frames` kept, from the target's root.
+fn decode_codes(
+    tokenizer: &mut Tokenizer,
+    codes: &Codes,
+    frames: usize,
+    target: &Prepared,
+) -> Result<Theta, TokenizeError> {
+    let file = CodesFile {
+        model: tokenizer.info.name.clone(),
+        fps: target.clip.fps(),
+        frames,
+        downsample: tokenizer.downsample(),
+        start_position: target.theta.start_position.to_array(),
+        codes: codes.rows(),
+    };
+    decode(tokenizer, &file, target)
 }
 
 #[cfg(test)]

@@ -8,7 +8,7 @@ use clap::{Parser, Subcommand};
 #[macro_use]
 mod cli;
 
-use cli::{dataset, file, look, model, search};
+use cli::{dataset, file, generate, look, model, search};
 
 /// UvU: build, clean and evaluate the Unified BVH Universe of motion data.
 #[derive(Parser)]
@@ -84,6 +84,13 @@ enum Command {
     /// compare with. The frames are the parts' summed (each cleaned at the built-in
     /// pipeline's rate).
     Compose(model::ComposeArgs),
+    /// A motion for a caption on any skeleton: the text-to-motion generator (a masked
+    /// transformer over the tokenizer's codes, classifier-free guidance) draws the codes,
+    /// the tokenizer decodes them on the skeleton of --skeleton. Same seed, same bytes.
+    Generate(generate::GenerateArgs),
+    /// The motion between two others: START's and END's codes kept, --frames of codes
+    /// between them generated (with --text, for that caption), decoded on --skeleton.
+    Inbetween(generate::InbetweenArgs),
     /// Evaluate tokenizers on a dataset split: every clip reconstructed on its skeleton,
     /// MPJPE / MPJPE-NT / GeoDist per subset, and in the evaluator's space FID, diversity,
     /// R-Precision@1/2/3 and the matching score (batches of 32, repeated with a 95%
@@ -137,6 +144,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Reconstruct(a) => model::reconstruct(&a),
         Command::Denoise(a) => model::denoise(&a),
         Command::Compose(a) => model::compose(&a),
+        Command::Generate(a) => generate::generate(&a),
+        Command::Inbetween(a) => generate::inbetween(&a),
         Command::Eval(a) => model::eval(&a),
         Command::Passes(a) => dataset::passes(&a),
         Command::Search(a) => search::search(&a),

@@ -15,6 +15,7 @@ macro_rules! outln {
 
 pub mod dataset;
 pub mod file;
+pub mod generate;
 pub mod look;
 pub mod model;
 pub mod search;
@@ -83,7 +84,7 @@ pub fn write_json(value: &impl serde::Serialize, output: &Output) -> Result<()> 
 }
 
 /// A number parsed from a flag and checked against `low..=high` (each end open or closed).
-fn number<T>(text: &str, low: (T, bool), high: (T, bool)) -> Result<T, String>
+pub(super) fn number<T>(text: &str, low: (T, bool), high: (T, bool)) -> Result<T, String>
 where
     T: std::str::FromStr + PartialOrd + std::fmt::Display + Copy,
 {

@@ -69,10 +69,10 @@ pub struct ModelArgs {
 pub struct OutputArgs {
     /// The file to write (- for stdout).
     #[arg(short = 'o', long = "output")]
-    output: PathBuf,
+    pub(super) output: PathBuf,
     /// Replace the output file if it exists.
     #[arg(long)]
-    force: bool,
+    pub(super) force: bool,
 }
 
 /// The skeleton a written motion is on.
@@ -82,7 +82,7 @@ pub struct SkeletonArgs {
     /// joints the cleaning dropped, which keep their first frame's pose) instead of the
     /// cleaned one.
     #[arg(long)]
-    raw_skeleton: bool,
+    pub(super) raw_skeleton: bool,
 }
 
 #[derive(clap::Args)]
@@ -268,12 +268,12 @@ impl ModelArgs {
     }
 }
 
-fn text_encoder(threads: usize) -> Result<TextEncoder> {
+pub(super) fn text_encoder(threads: usize) -> Result<TextEncoder> {
     Ok(TextEncoder::load(&text::default_dir(), threads)?)
 }
 
 /// A motion file read before any model loads (a bad file fails fast), and its take.
-struct Input<'a> {
+pub(super) struct Input<'a> {
     path: &'a Path,
     takes: Vec<uvu::ingest::Take>,
     take: Option<&'a str>,
@@ -281,18 +281,18 @@ struct Input<'a> {
 
 impl<'a> Input<'a> {
     /// Every take of `path`.
-    fn read(path: &'a Path, take: Option<&'a str>) -> Result<Input<'a>> {
+    pub(super) fn read(path: &'a Path, take: Option<&'a str>) -> Result<Input<'a>> {
         let takes = uvu::ingest::read_path(path, None)?;
         Ok(Input { path, takes, take })
     }
 
     /// Every take of a target file, at rest when it has no animation.
-    fn target(path: &'a Path, take: Option<&'a str>) -> Result<Input<'a>> {
+    pub(super) fn target(path: &'a Path, take: Option<&'a str>) -> Result<Input<'a>> {
         let takes = uvu::ingest::read_skeleton_path(path)?;
         Ok(Input { path, takes, take })
     }
 
-    fn prepare(self, text: &mut TextEncoder) -> Result<Prepared> {
+    pub(super) fn prepare(self, text: &mut TextEncoder) -> Result<Prepared> {
         Ok(tokenize::prepare_takes(
             self.path, self.takes, self.take, text,
         )?)

@@ -376,6 +376,10 @@ NAMES["small-nec-rvq6-lookup"] = lambda: _ablation(
 NAMES["small-nec-rvq6-restpose"] = lambda: _ablation(
     "small-nec-rvq6-restpose", lambda c: setattr(c, "rest_pose_prob", 0.5)
 )
+NAMES["small-nec-rvq6-balanced-restpose"] = lambda: _ablation(
+    "small-nec-rvq6-balanced-restpose",
+    lambda c: (setattr(c, "balance", 0.5), setattr(c, "rest_pose_prob", 0.5)),
+)
 NAMES["small-nec-rvq6-owoaug"] = lambda: _ablation(
     "small-nec-rvq6-owoaug", lambda c: setattr(c, "owo_augment", 0.5)
 )

@@ -6,7 +6,7 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use common::uvu;
+use common::{uvu, uvu_fails};
 use serde_json::Value;
 use uvu::model::{ModelInfo, TextEncoder, Tokenizer, text};
 
@@ -390,14 +390,7 @@ fn eval_writes_metrics_json_and_check_catches_a_regression() {
 #[test]
 fn bad_models_and_codes_are_clear_errors() {
     let dir = tempfile::tempdir().unwrap();
-    let run = |args: &[&str]| {
-        let o = Command::new(env!("CARGO_BIN_EXE_uvu"))
-            .args(args)
-            .output()
-            .unwrap();
-        assert!(!o.status.success(), "{args:?}");
-        String::from_utf8_lossy(&o.stderr).into_owned()
-    };
+    let run = uvu_fails;
     let out = dir.path().join("x.json");
     let err = run(&[
         "tokenize",
@@ -829,14 +822,7 @@ fn compose_sums_the_frames_and_keeps_the_root_continuous_at_the_seam() {
 fn compose_refuses_what_it_cannot_join_with_the_reason() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out.bvh");
-    let fails = |args: &[&str]| {
-        let o = Command::new(env!("CARGO_BIN_EXE_uvu"))
-            .args(args)
-            .output()
-            .unwrap();
-        assert!(!o.status.success(), "{args:?}");
-        String::from_utf8_lossy(&o.stderr).into_owned()
-    };
+    let fails = uvu_fails;
     let (walk, dog) = (sample(WALK), sample(DOG));
     let why = fails(&["compose", &walk, "-o", s(&out)]);
     assert!(why.contains("2 values") || why.contains("INPUTS"), "{why}");

@@ -109,3 +109,13 @@ pub fn uvu(args: &[&str]) -> std::process::Output {
     );
     out
 }
+
+/// Runs the `uvu` binary, asserting that it fails; its stderr.
+pub fn uvu_fails(args: &[&str]) -> String {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_uvu"))
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(!out.status.success(), "uvu {args:?} succeeded");
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}

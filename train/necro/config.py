@@ -88,6 +88,10 @@ class TATConfig:
     # gamma and beta linear in the joint's OwO embedding (zero at initialization), instead
     # of the skeleton entering by the one additive term at the decoder's input alone.
     film: bool = False
+    # Encoder: the virtual joint also gets sum_j W(h_j) MLP(Theta_tj) / J, W(h_j) a dim x dim
+    # matrix linear in the joint's OwO embedding (zero at initialization), so that each
+    # joint's features enter by what the joint is.
+    virtual_sum: bool = False
 
     def __post_init__(self):
         if len(self.strides) != self.blocks:
@@ -366,6 +370,9 @@ NAMES["small-nec-rvq6-owo1111"] = lambda: _ablation(
 )
 NAMES["small-nec-rvq6-film"] = lambda: _ablation(
     "small-nec-rvq6-film", lambda c: setattr(c.tat, "film", True)
+)
+NAMES["small-nec-rvq6-virtual"] = lambda: _ablation(
+    "small-nec-rvq6-virtual", lambda c: setattr(c.tat, "virtual_sum", True)
 )
 NAMES["small-nec-rvq6-balanced"] = lambda: _ablation(
     "small-nec-rvq6-balanced", lambda c: setattr(c, "balance", 0.5)

@@ -85,17 +85,27 @@ class TATEncoder(nn.Module):
         self.skel = nn.Linear(owo_dim, cfg.dim)
         self.virtual = nn.Parameter(torch.randn(cfg.dim) * 0.02)
         self.pool = _Pool(cfg.dim, cfg.pool_queries) if cfg.pool_queries else None
+        self.joint_map = None
+        if cfg.virtual_sum:
+            self.joint_map = nn.Linear(owo_dim, cfg.dim * cfg.dim)
+            nn.init.zeros_(self.joint_map.weight)
+            nn.init.zeros_(self.joint_map.bias)
         self.blocks = nn.ModuleList(_Block(cfg, s, up=False) for s in cfg.strides)
         self.out = nn.Linear(cfg.dim, cfg.dim)
         self.register_buffer("scale", THETA_SCALE, persistent=False)
 
     def forward(self, theta, h, mask):
         # theta (B, T, J, 9), h (B, J, do), mask (B, J) -> z (B, T/r, d)
-        x = _root_apart(self.inp, self.inp_root, theta * self.scale)
-        x = x + self.skel(h).unsqueeze(1)  # (B, T, J, d)
+        feats = _root_apart(self.inp, self.inp_root, theta * self.scale)
+        x = feats + self.skel(h).unsqueeze(1)  # (B, T, J, d)
         v = self.virtual + torch.zeros_like(x[:, :, :1])  # (B, T, 1, d); no frozen sizes
         if self.pool is not None:
             v = v + self.pool(x, mask)
+        if self.joint_map is not None:
+            w = self.joint_map(h).unflatten(-1, (feats.shape[-1], -1))  # (B, J, d, d)
+            m = mask.to(feats.dtype)
+            summed = torch.einsum("btjc,bjcd,bj->btd", feats, w, m)
+            v = v + (summed / m.sum(1).clamp(min=1).view(-1, 1, 1)).unsqueeze(2)
         x, m = _with_virtual(x, v, mask)  # (B, T, J+1, d)
         for blk in self.blocks:
             x = over_time(x, blk.time)

@@ -73,6 +73,29 @@ def test_film_decoder_exports_and_conditions_on_the_skeleton(tmp_path):
     assert all(p <= 1e-4 for _, p in files.values())
 
 
+def test_the_weighted_sum_virtual_joint_exports_and_reads_each_joint(tmp_path):
+    torch.manual_seed(0)
+    cfg = tiny("nec")
+    cfg.tat.virtual_sum = True
+    model = NEC(cfg.owo, cfg.tat, cfg.quantizer).eval()
+    warm_codebooks(model)
+    skel = list(sample_skeleton(5, 0).values())
+    theta = sample_theta(16, 5, 0)
+    with torch.no_grad():
+        plain = model.encoder(theta, model.owo(*skel)[0], torch.ones(1, 5, dtype=torch.bool))
+        torch.nn.init.normal_(model.encoder.joint_map.weight, std=0.3)  # zero until trained
+        h = model.owo(*skel)[0]
+        moved = model.encoder(theta, h, torch.ones(1, 5, dtype=torch.bool))
+        assert (moved - plain).abs().max() > 1e-3
+        # A padded joint changes nothing.
+        padded = torch.cat([theta, theta[:, :, :1]], 2)
+        hp = torch.cat([h, torch.randn(1, 1, h.shape[-1])], 1)
+        mask = torch.tensor([[True] * 5 + [False]])
+        assert torch.allclose(model.encoder(padded, hp, mask), moved, atol=1e-5)
+    files = export_models(cfg, model.owo, model, tmp_path / "virtual")
+    assert all(p <= 1e-4 for _, p in files.values())
+
+
 def test_zeropad_export(tmp_path):
     torch.manual_seed(0)
     cfg = tiny("zeropad")

@@ -15,7 +15,7 @@ use crate::metrics::embedding::Rng;
 use crate::model::generator::{CodeModel, Generator};
 use crate::model::tokenizer::Codes;
 use crate::model::{ModelError, ModelInfo, Tokenizer};
-use crate::tokenize::{CodesFile, Prepared, TokenizeError, decode, tokenize};
+use crate::tokenize::{CodesFile, Prepared, TokenizeError, decode, keep_parts, tokenize};
 
 /// How codes are drawn.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -240,23 +240,15 @@ pub fn inbetween(
     }
     let codes = sample(generator, &fixed, s)?;
     let all = decode_codes(tokenizer, &codes, codes.steps * r, target)?;
-    // Each part's frames, its padding dropped.
-    let row = all.joints * crate::features::FEATURES_PER_JOINT;
-    let mut values = Vec::with_capacity(all.values.len());
-    let mut at = 0;
-    for (kept, steps) in [
+    let parts = [
         (a.frames, a.codes.len()),
         (frames, middle),
         (b.frames, b.codes.len()),
-    ] {
-        values.extend_from_slice(&all.values[at * row..(at + kept) * row]);
-        at += steps * r;
-    }
-    Ok(Theta {
-        frames: a.frames + frames + b.frames,
-        values,
-        ..all
-    })
+    ];
+    Ok(keep_parts(
+        &all,
+        &parts.map(|(kept, steps)| (kept, steps * r)),
+    ))
 }
 
 /// `codes` decoded by the tokenizer on `target`, `frames` kept, from the target's root.

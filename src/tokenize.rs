@@ -362,19 +362,31 @@ fn decode_joined<'a>(
     }
     let joined = joined.expect("at least one part");
     let decoded = model.decode(&[&joined], &target.input)?.remove(0);
-    let row = target.input.joints() * FEATURES_PER_JOINT;
-    let mut values = Vec::with_capacity(decoded.len());
-    let mut at = 0;
-    for (kept, padded) in &frames {
-        values.extend_from_slice(&decoded[at * row..(at + kept) * row]);
-        at += padded;
-    }
-    Ok(Theta {
-        frames: frames.iter().map(|f| f.0).sum(),
+    let all = Theta {
+        frames: decoded.len() / (target.input.joints() * FEATURES_PER_JOINT),
         joints: target.input.joints(),
-        values,
+        values: decoded,
         start_position: target.theta.start_position,
-    })
+    };
+    Ok(keep_parts(&all, &frames))
+}
+
+/// The frames of `all` that each part keeps: `parts` lists (kept, taken) frames in order,
+/// a part taking `taken` frames of `all` (its padded length) and keeping its first `kept`.
+#[must_use]
+pub fn keep_parts(all: &Theta, parts: &[(usize, usize)]) -> Theta {
+    let row = all.joints * FEATURES_PER_JOINT;
+    let mut values = Vec::with_capacity(all.values.len());
+    let mut at = 0;
+    for &(kept, taken) in parts {
+        values.extend_from_slice(&all.values[at * row..(at + kept) * row]);
+        at += taken;
+    }
+    Theta {
+        frames: parts.iter().map(|p| p.0).sum(),
+        values,
+        ..all.clone()
+    }
 }
 
 /// `a` then `b`; `b`'s first root displacement (0 in Theta) is its second, so the root

@@ -477,3 +477,101 @@ fn test_clips_as_glb_read_back_alike_in_uvu_the_khronos_validator_and_three_js()
         );
     }
 }
+
+/// A file whose clips another file of the build already has: in a later chunk its clips are
+/// left out of the chunk's shards, so every shard of the dataset is the chunk's own file
+/// (a hard link, not a rewrite), and its clips become rejects naming the first clip. One build,
+/// two workers and a resume after the first file changed give the same dataset.
+#[test]
+fn copies_in_later_chunks_are_rejects_and_the_chunk_shards_are_linked() {
+    use std::os::unix::fs::MetadataExt;
+    let input = tempfile::tempdir().unwrap();
+    let walk = std::fs::read_to_string(common::sample("cmu_02_01_walk.bvh")).unwrap();
+    for name in ["a", "c", "d"] {
+        std::fs::write(input.path().join(format!("{name}.bvh")), &walk).unwrap();
+    }
+    std::fs::copy(
+        common::sample("cmu_07_12_brisk_walk.bvh"),
+        input.path().join("b.bvh"),
+    )
+    .unwrap();
+    let build_to = |out: &Path, shard| {
+        let opts = BuildOptions {
+            source: "bvh".into(),
+            input: input.path().to_path_buf(),
+            out: out.to_path_buf(),
+            pipeline: LoadedPipeline::builtin(),
+            shard,
+            chunk_files: 1,
+            force: false,
+        };
+        build::build(&opts, &NoProgress).unwrap()
+    };
+    let copies = |dir: &Path| -> Vec<(String, String)> {
+        let rejects = shards::read_rejects(&dir.join("rejects.parquet")).unwrap();
+        rejects
+            .into_iter()
+            .filter(|r| r.stage == "dedupe")
+            .map(|r| (r.raw_path, r.reason))
+            .collect()
+    };
+    let one = tempfile::tempdir().unwrap();
+    let summary = build_to(one.path(), None);
+    let windows = common::motions(one.path())
+        .iter()
+        .filter(|m| m.raw_path == "a.bvh")
+        .count();
+    assert!(windows > 0, "{summary:?}");
+    let found = copies(one.path());
+    assert_eq!(found.len(), 2 * windows, "{found:?}");
+    for (path, why) in &found {
+        assert!(path == "c.bvh" || path == "d.bvh", "{path}");
+        assert!(why.starts_with("duplicate of bvh/a#"), "{why}");
+    }
+    // The chunks of c and d hold no clip: each gives an empty shard, written by the merge.
+    for shard in uvu::dataset::motion_shards(one.path()).unwrap() {
+        let rows = shards::read_motion_metadata(&shard).unwrap().len();
+        let links = std::fs::metadata(&shard).unwrap().nlink();
+        assert_eq!(links, if rows > 0 { 2 } else { 1 }, "{}", shard.display());
+    }
+    let workers: Vec<tempfile::TempDir> = (0..2).map(|_| tempfile::tempdir().unwrap()).collect();
+    for (i, w) in workers.iter().enumerate() {
+        build_to(w.path(), Some((i, 2)));
+    }
+    let merged = tempfile::tempdir().unwrap();
+    let data: Vec<PathBuf> = workers.iter().map(|w| w.path().to_path_buf()).collect();
+    build::merge(&data, merged.path(), false).unwrap();
+    assert_eq!(dataset_bytes(one.path()), dataset_bytes(merged.path()));
+    // a.bvh changes: c's clips, left out as copies of a's, are now the first of their kind.
+    let frames = walk.find("Frame Time").unwrap();
+    let rows = walk[frames..].split_once('\n').unwrap().1;
+    let (x, rest) = rows.split_once(' ').unwrap();
+    let moved = format!(
+        "{}{}\n{} {rest}",
+        &walk[..frames],
+        walk[frames..].lines().next().unwrap(),
+        x.parse::<f64>().unwrap() + 1.0
+    );
+    std::fs::write(input.path().join("a.bvh"), moved).unwrap();
+    let resumed = build_to(one.path(), None);
+    assert!(resumed.resumed_inputs > 0, "{resumed:?}");
+    let fresh = tempfile::tempdir().unwrap();
+    build_to(fresh.path(), None);
+    let differ: Vec<String> = dataset_bytes(one.path())
+        .into_iter()
+        .zip(dataset_bytes(fresh.path()))
+        .filter(|(a, b)| a != b)
+        .map(|(a, _)| a.0)
+        .collect();
+    assert!(
+        differ.is_empty(),
+        "resumed and fresh builds differ in {differ:?}"
+    );
+    let found = copies(one.path());
+    assert_eq!(found.len(), windows, "{found:?}");
+    assert!(
+        found
+            .iter()
+            .all(|(p, why)| p == "d.bvh" && why.starts_with("duplicate of bvh/c#"))
+    );
+}

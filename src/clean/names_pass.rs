@@ -73,9 +73,8 @@ pub trait TextEmbedder: Send {
 /// Loads a [`TextEmbedder`] on first use.
 type Loader = Box<dyn Fn() -> Result<Box<dyn TextEmbedder>, String> + Send + Sync>;
 
-/// The embedder with the embeddings of the vocabulary's phrases, and the answers so far.
+/// The embeddings of the vocabulary's phrases, and the answers so far.
 struct Space {
-    embedder: Box<dyn TextEmbedder>,
     phrases: Vec<Vec<f32>>,
     answers: HashMap<String, Option<Nearest>>,
 }
@@ -85,6 +84,7 @@ struct Space {
 /// threads of a build; answers are cached.
 pub struct NearestNames {
     load: Loader,
+    embedder: OnceLock<Result<Mutex<Box<dyn TextEmbedder>>, String>>,
     space: OnceLock<Result<Mutex<Space>, String>>,
 }
 
@@ -96,23 +96,32 @@ impl NearestNames {
     ) -> NearestNames {
         NearestNames {
             load: Box::new(load),
+            embedder: OnceLock::new(),
             space: OnceLock::new(),
         }
+    }
+
+    /// The embeddings of `texts` by the fallback's embedder (loaded once, on first use, for
+    /// both this and [`NearestNames::nearest`]).
+    pub fn embed(&self, texts: &[&str]) -> Result<Vec<Vec<f32>>, String> {
+        let embedder = self
+            .embedder
+            .get_or_init(|| (self.load)().map(Mutex::new))
+            .as_ref()
+            .map_err(Clone::clone)?;
+        embedder.lock().map_err(|e| e.to_string())?.embed(texts)
     }
 
     fn space(&self) -> Result<&Mutex<Space>, String> {
         self.space
             .get_or_init(|| {
-                let mut embedder = (self.load)()?;
                 let texts: Vec<&str> = NameRules::builtin()
                     .phrases()
                     .iter()
                     .map(|(_, p, _)| p.as_str())
                     .collect();
-                let phrases = embedder.embed(&texts)?;
                 Ok(Mutex::new(Space {
-                    embedder,
-                    phrases,
+                    phrases: self.embed(&texts)?,
                     answers: HashMap::new(),
                 }))
             })
@@ -138,7 +147,7 @@ impl NearestNames {
         let answer = match rules.unread(raw) {
             None => None,
             Some(unread) => {
-                let query = space.embedder.embed(&[unread.phrase.as_str()])?.remove(0);
+                let query = self.embed(&[unread.phrase.as_str()])?.remove(0);
                 rules
                     .phrases()
                     .iter()

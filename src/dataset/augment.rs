@@ -136,7 +136,11 @@ pub fn augment(
     summary.rejects = rejects.len();
     summary.skeletons = new_skeletons.len();
     let mut new_skeletons: Vec<SkeletonRow> = new_skeletons.into_values().collect();
-    crate::dataset::build::embed_names_or_warn(&mut new_skeletons, &mut summary);
+    crate::dataset::build::embed_names_or_warn(
+        &mut new_skeletons,
+        &crate::model::text::nearest_names(),
+        &mut summary,
+    );
     shards::write_skeletons(&out.join("skeletons.parquet"), &new_skeletons)?;
     shards::write_rejects(&out.join("rejects.parquet"), &rejects)?;
     let manifest = Manifest {

@@ -2,15 +2,18 @@
 //!
 //! Inputs are sorted by relative path and cut into chunks of `chunk_files` files. Each
 //! chunk is processed in parallel (rayon) and written to `OUT/.chunks/chunk-NNNNN/` (its
-//! motions, skeletons, rejects, then `done.json` listing its inputs and their sha256):
-//! memory stays bounded by one chunk, a rerun skips chunks whose inputs are unchanged, and
-//! `--shard I/N` gives worker I the chunks k with k mod N = I. Merging reads the chunks in
-//! order, dedupes identical clips across all of them (the first wins; later ones become
-//! rejects "duplicate of ID"), and writes `motions-NNNNN.parquet` (NNNNN = chunk),
-//! `skeletons.parquet`, `rejects.parquet` and `manifest.json`. A build without `--shard`
-//! merges itself, so one build and N merged workers give the same bytes.
+//! motion shards, one per split in the dataset's own format, skeletons, rejects, then
+//! `done.json` listing its inputs and their sha256) by a writer thread while the next chunk
+//! is processed: memory stays bounded by two chunks, a rerun skips chunks whose inputs are
+//! unchanged, and `--shard I/N` gives worker I the chunks k with k mod N = I. Merging reads
+//! the chunks' clip metadata in order (not Theta), dedupes identical clips across all of
+//! them (the first wins; later ones become rejects "duplicate of ID"), and links each chunk
+//! shard into the dataset as `motions-NNNNN.parquet` (a copy where no hard link can be made;
+//! rewritten only where a duplicate was dropped from it), then writes `skeletons.parquet`,
+//! `rejects.parquet` and `manifest.json`. A build without `--shard` merges itself, so one
+//! build and N merged workers give the same bytes.
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::{BTreeMap, HashMap, HashSet};
 use std::path::{Path, PathBuf};
 
 use rayon::prelude::*;
@@ -94,15 +97,24 @@ pub struct Summary {
 }
 
 /// Fills every row's `name_embeddings` with the MiniLM embeddings of its canonical names
-/// (models/text-encoder through ONNX Runtime, as `train/` computes them). Without the
-/// text encoder the rows keep none, and the error says how to get it.
-pub fn embed_names(rows: &mut [SkeletonRow]) -> Result<(), crate::model::ModelError> {
+/// (models/text-encoder through ONNX Runtime, as `train/` computes them), by the encoder
+/// that `text` holds (the names pass's fallback: one load per build). Without the text
+/// encoder the rows keep none, and the error says how to get it.
+pub fn embed_names(rows: &mut [SkeletonRow], text: &NearestNames) -> Result<(), String> {
     if rows.is_empty() {
         return Ok(());
     }
-    let mut text = crate::model::TextEncoder::load(&crate::model::text::default_dir(), 1)?;
-    let names = rows.iter().flat_map(|r| r.canonical_names.clone());
-    let table = crate::model::text::embed_all(&mut text, names)?;
+    let mut names: Vec<&str> = rows
+        .iter()
+        .flat_map(|r| r.canonical_names.iter().map(String::as_str))
+        .collect();
+    names.sort_unstable();
+    names.dedup();
+    let table: HashMap<String, Vec<f32>> = names
+        .iter()
+        .map(|n| n.to_string())
+        .zip(text.embed(&names)?)
+        .collect();
     for r in rows {
         r.name_embeddings = r
             .canonical_names
@@ -114,8 +126,12 @@ pub fn embed_names(rows: &mut [SkeletonRow]) -> Result<(), crate::model::ModelEr
 }
 
 /// [`embed_names`], its failure as a warning in `summary`.
-pub(crate) fn embed_names_or_warn(rows: &mut [SkeletonRow], summary: &mut Summary) {
-    if let Err(e) = embed_names(rows) {
+pub(crate) fn embed_names_or_warn(
+    rows: &mut [SkeletonRow],
+    text: &NearestNames,
+    summary: &mut Summary,
+) {
+    if let Err(e) = embed_names(rows, text) {
         summary
             .warnings
             .push(format!("skeletons.parquet has no name_embeddings: {e}"));
@@ -154,6 +170,15 @@ pub(crate) fn remove_stale_shards(out: &Path, written: &[String]) -> Result<(), 
     Ok(())
 }
 
+/// The reject of a clip at `raw_path` whose motion clip `original` has.
+fn duplicate(raw_path: String, original: &str) -> RejectRow {
+    RejectRow {
+        raw_path,
+        stage: "dedupe".into(),
+        reason: format!("duplicate of {original}"),
+    }
+}
+
 /// The clips kept across the shards of a merge: the first of each motion (content hash)
 /// wins, a later one becomes a reject "duplicate of ID".
 #[derive(Default)]
@@ -174,11 +199,7 @@ impl Dedupe {
         let mut kept = Vec::new();
         for row in rows {
             if let Some(original) = self.seen.get(&row.content_hash) {
-                rejects.push(RejectRow {
-                    raw_path: row.raw_path.clone(),
-                    stage: "dedupe".into(),
-                    reason: format!("duplicate of {original}"),
-                });
+                rejects.push(duplicate(row.raw_path, original));
                 continue;
             }
             self.seen.insert(row.content_hash.clone(), row.id.clone());
@@ -190,6 +211,52 @@ impl Dedupe {
         summary.clips += kept.len();
         kept
     }
+
+    /// [`Dedupe::keep`] over the motion shard `file` (one split), read without Theta: where
+    /// every clip is kept it becomes the next shard of `out` as it is (a hard link, or a
+    /// copy), where some are it is rewritten without the others, where none is it is left
+    /// out. Returns the kept clips' metadata.
+    pub(crate) fn shard(
+        &mut self,
+        file: &Path,
+        out: &Path,
+        written: &mut Vec<String>,
+        summary: &mut Summary,
+        rejects: &mut Vec<RejectRow>,
+    ) -> Result<Vec<MotionRow>, BuildError> {
+        let rows = shards::read_motion_metadata(file)?;
+        let all = rows.len();
+        let kept = self.keep(rows, summary, rejects);
+        if kept.is_empty() {
+            return Ok(kept);
+        }
+        let name = format!("motions-{:05}.parquet", written.len());
+        let to = out.join(&name);
+        if kept.len() == all {
+            link_or_copy(file, &to)?;
+        } else {
+            let ids: HashSet<&str> = kept.iter().map(|r| r.id.as_str()).collect();
+            let mut rows = shards::read_motions(file)?;
+            rows.retain(|r| ids.contains(r.id.as_str()));
+            shards::write_motions(&to, &rows)?;
+        }
+        written.push(name);
+        Ok(kept)
+    }
+}
+
+/// `to` as a hard link to `from` (the same bytes, no copy), or a copy where the folders'
+/// file system cannot link; through a temporary name and a rename, as every shard.
+fn link_or_copy(from: &Path, to: &Path) -> Result<(), BuildError> {
+    let tmp = to.with_extension("parquet.tmp");
+    let _ = std::fs::remove_file(&tmp);
+    if std::fs::hard_link(from, &tmp).is_err() {
+        std::fs::copy(from, &tmp).map_err(io_err(from))?;
+    }
+    std::fs::rename(&tmp, to).map_err(io_err(to))?;
+    // Where `to` was already that file (a resumed build), the rename did nothing.
+    let _ = std::fs::remove_file(&tmp);
+    Ok(())
 }
 
 /// `done.json` of a chunk: its inputs, their hashes, and what it produced.
@@ -204,6 +271,39 @@ struct ChunkDone {
     /// sha256 of the side files the chunk read (HumanML3D's index, splits and captions).
     #[serde(default)]
     side_sha256: String,
+    /// Its motion shards, one per split in shard order (empty in chunks of an older uvu,
+    /// which are built again).
+    #[serde(default)]
+    shards: Vec<String>,
+    /// The clips left out of its shards as copies of an earlier clip of the build (each
+    /// becomes a reject "duplicate of ID" in the merge).
+    #[serde(default)]
+    duplicates: Vec<Copy>,
+}
+
+/// A clip whose content hash an earlier clip has.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+struct Copy {
+    id: String,
+    raw_path: String,
+    content_hash: String,
+}
+
+/// The clips of `results` whose content hash `known` (the clips of this build's earlier
+/// chunks) or an earlier clip of theirs has; the others' hashes are added to `known`.
+/// Leaving them out of the chunk's shards is what lets the merge link the shards as they
+/// are; copies of other workers' chunks are dropped by the merge.
+fn copies(results: &[FileResult], known: &mut HashSet<String>) -> Vec<Copy> {
+    results
+        .iter()
+        .flat_map(|r| &r.motions)
+        .filter(|m| !known.insert(m.content_hash.clone()))
+        .map(|m| Copy {
+            id: m.id.clone(),
+            raw_path: m.raw_path.clone(),
+            content_hash: m.content_hash.clone(),
+        })
+        .collect()
 }
 
 /// `build.json` of a build folder: what every chunk of it was built with.
@@ -322,20 +422,36 @@ pub fn build(opts: &BuildOptions, progress: &dyn Progress) -> Result<Summary, Bu
             .map(|&k| chunk_len(files.len(), size, k) as u64)
             .sum(),
     );
+    let side = Side {
+        humanml3d: side.as_ref(),
+        captions: &captions,
+        nearest: &nearest,
+    };
     let mut resumed = 0;
-    for &k in &mine {
-        let inputs = &files[k * size..((k + 1) * size).min(files.len())];
-        let side = Side {
-            humanml3d: side.as_ref(),
-            captions: &captions,
-            nearest: &nearest,
+    let mut known = HashSet::new();
+    std::thread::scope(|scope| {
+        // Chunk k is written while chunk k + 1 is processed.
+        let mut writing: Option<std::thread::ScopedJoinHandle<Result<(), BuildError>>> = None;
+        let wait = |writing: Option<std::thread::ScopedJoinHandle<_>>| match writing {
+            Some(w) => w.join().unwrap_or_else(|p| std::panic::resume_unwind(p)),
+            None => Ok(()),
         };
-        if chunk_is_done(opts, k, inputs, &side)? {
-            resumed += inputs.len();
-        } else {
-            build_chunk(opts, k, inputs, &side, progress)?;
+        for &k in &mine {
+            let inputs = &files[k * size..((k + 1) * size).min(files.len())];
+            if chunk_is_done(opts, k, inputs, &side, &mut known)? {
+                resumed += inputs.len();
+                continue;
+            }
+            let results = process_chunk(opts, inputs, &side, progress);
+            let copies = copies(&results, &mut known);
+            wait(writing.take())?;
+            let side_sha256 = side_sha256(&side);
+            writing = Some(
+                scope.spawn(move || write_chunk(opts, k, inputs, results, side_sha256, copies)),
+            );
         }
-    }
+        wait(writing)
+    })?;
     let mut summary = if opts.shard.is_none() {
         merge_with(std::slice::from_ref(&opts.out), &opts.out, &nearest, None)?
     } else {
@@ -353,21 +469,27 @@ fn chunk_len(total: usize, size: usize, k: usize) -> usize {
     ((k + 1) * size).min(total) - k * size
 }
 
-/// Whether chunk `k` was built from exactly these inputs (relative paths and sha256).
+/// Whether chunk `k` was built from exactly these inputs (relative paths and sha256) and
+/// the clips it left out as copies are still copies of `known` (the clips of this build's
+/// earlier chunks) or of its own; if so its clips are added to `known`.
 fn chunk_is_done(
     opts: &BuildOptions,
     k: usize,
     inputs: &[String],
     side: &Side,
+    known: &mut HashSet<String>,
 ) -> Result<bool, BuildError> {
-    let done = chunk_dir(&opts.out, k).join("done.json");
-    let Ok(text) = std::fs::read_to_string(&done) else {
+    let dir = chunk_dir(&opts.out, k);
+    let Ok(text) = std::fs::read_to_string(dir.join("done.json")) else {
         return Ok(false);
     };
     let Ok(done) = serde_json::from_str::<ChunkDone>(&text) else {
         return Ok(false);
     };
-    if done.inputs.len() != inputs.len() || done.side_sha256 != side_sha256(side) {
+    if done.inputs.len() != inputs.len()
+        || done.side_sha256 != side_sha256(side)
+        || done.shards.is_empty()
+    {
         return Ok(false);
     }
     let cap = opts.pipeline.pipeline.max_file_bytes;
@@ -380,7 +502,25 @@ fn chunk_is_done(
                 && crate::fsio::read_file(&opts.input.join(rel), cap)
                     .map_or(sha.is_empty(), |b| &super::file::sha256_hex(&b) == sha)
         });
-    Ok(same)
+    if !same {
+        return Ok(false);
+    }
+    let mut mine = Vec::new();
+    for shard in &done.shards {
+        let Ok(rows) = shards::read_motion_metadata(&dir.join(shard)) else {
+            return Ok(false);
+        };
+        mine.extend(rows.into_iter().map(|r| r.content_hash));
+    }
+    let mine: HashSet<String> = mine.into_iter().filter(|h| !known.contains(h)).collect();
+    let copies_hold = done
+        .duplicates
+        .iter()
+        .all(|c| known.contains(&c.content_hash) || mine.contains(&c.content_hash));
+    if copies_hold {
+        known.extend(mine);
+    }
+    Ok(copies_hold)
 }
 
 /// What a chunk reads besides its inputs: HumanML3D's side files, the caption rules.
@@ -395,15 +535,15 @@ fn side_sha256(side: &Side) -> String {
     format!("{h}{}", side.captions.sha256)
 }
 
-fn build_chunk(
+/// Every input of a chunk through [`process_file`] (or HumanML3D's), in parallel.
+fn process_chunk(
     opts: &BuildOptions,
-    k: usize,
     inputs: &[String],
     side: &Side,
     progress: &dyn Progress,
-) -> Result<(), BuildError> {
+) -> Vec<FileResult> {
     let cx = clean::Context::new(&opts.pipeline.pipeline).with_nearest(side.nearest);
-    let results: Vec<FileResult> = inputs
+    inputs
         .par_iter()
         .map(|rel| {
             let r = match side.humanml3d {
@@ -413,7 +553,18 @@ fn build_chunk(
             progress.advance(1);
             r
         })
-        .collect();
+        .collect()
+}
+
+/// Writes chunk `k` (its motion shards, skeletons, rejects, then `done.json`).
+fn write_chunk(
+    opts: &BuildOptions,
+    k: usize,
+    inputs: &[String],
+    results: Vec<FileResult>,
+    side_sha256: String,
+    copies: Vec<Copy>,
+) -> Result<(), BuildError> {
     let dir = chunk_dir(&opts.out, k);
     let _ = std::fs::remove_file(dir.join("done.json"));
     std::fs::create_dir_all(&dir).map_err(io_err(&dir))?;
@@ -426,7 +577,9 @@ fn build_chunk(
         tail_frames_dropped: 0,
         unmapped_names: BTreeMap::new(),
         nearest_names: BTreeMap::new(),
-        side_sha256: side_sha256(side),
+        side_sha256,
+        shards: Vec::new(),
+        duplicates: Vec::new(),
     };
     for (rel, r) in inputs.iter().zip(results) {
         done.inputs.push((rel.clone(), r.sha256));
@@ -445,8 +598,15 @@ fn build_chunk(
         }
         rejects.extend(r.rejects);
     }
+    let dropped: HashSet<&str> = copies.iter().map(|c| c.id.as_str()).collect();
+    motions.retain(|r| !dropped.contains(r.id.as_str()));
+    done.duplicates.clone_from(&copies);
+    for (i, rows) in super::split_groups(motions).into_iter().enumerate() {
+        let name = format!("motions-{i}.parquet");
+        shards::write_motions(&dir.join(&name), &rows)?;
+        done.shards.push(name);
+    }
     let skeletons: Vec<SkeletonRow> = skeletons.into_values().collect();
-    shards::write_motions(&dir.join("motions.parquet"), &motions)?;
     shards::write_skeletons(&dir.join("skeletons.parquet"), &skeletons)?;
     shards::write_rejects(&dir.join("rejects.parquet"), &rejects)?;
     write_json(&dir.join("done.json"), &done)
@@ -554,6 +714,13 @@ fn merge_with(
     for dir in &sources {
         let dir = dir.as_ref().expect("checked above");
         let done: ChunkDone = read_json(&dir.join("done.json"))?;
+        if done.shards.is_empty() {
+            return Err(BuildError::Invalid(format!(
+                "{}: a chunk written by an older uvu (one motions.parquet): run its build \
+                 again, which rewrites it",
+                dir.display()
+            )));
+        }
         summary.tail_frames_dropped += done.tail_frames_dropped;
         for (name, n) in done.unmapped_names {
             *summary.unmapped_names.entry(name).or_default() += n;
@@ -563,9 +730,25 @@ fn merge_with(
                 summary.nearest_names.insert(name, n);
             }
         }
-        let rows = shards::read_motions(&dir.join("motions.parquet"))?;
-        let kept = dedupe.keep(rows, &mut summary, &mut rejects);
-        super::write_split_shards(out, kept, &mut written)?;
+        let before = written.len();
+        for shard in &done.shards {
+            let file = dir.join(shard);
+            dedupe.shard(&file, out, &mut written, &mut summary, &mut rejects)?;
+        }
+        for c in done.duplicates {
+            let original = dedupe.seen.get(&c.content_hash).ok_or_else(|| {
+                BuildError::Invalid(format!(
+                    "{}: clip {} copies a clip no earlier chunk has: run the build again",
+                    dir.display(),
+                    c.id
+                ))
+            })?;
+            rejects.push(duplicate(c.raw_path, original));
+        }
+        if written.len() == before {
+            // Every clip of the chunk was a duplicate (or it had none): one empty shard.
+            super::write_split_shards(out, Vec::new(), &mut written)?;
+        }
         for s in shards::read_skeletons(&dir.join("skeletons.parquet"))? {
             skeletons.entry(s.skeleton.clone()).or_insert(s);
         }
@@ -576,7 +759,7 @@ fn merge_with(
     summary.count_rejects(&rejects);
     summary.skeletons = skeletons.len();
     let mut skeletons: Vec<SkeletonRow> = skeletons.into_values().collect();
-    embed_names_or_warn(&mut skeletons, &mut summary);
+    embed_names_or_warn(&mut skeletons, nearest, &mut summary);
     if !summary.unmapped_names.is_empty()
         && let Err(e) = nearest.available()
     {

@@ -1,6 +1,6 @@
 //! `uvu merge` of complete dataset folders: builds of other sources or inputs, and the
 //! outputs of `uvu augment`, joined into one dataset. Each input's motion shards are
-//! copied in order (renumbered), a clip whose motion (content hash) an earlier one has
+//! linked (or copied) in order (renumbered), a clip whose motion (content hash) an earlier one has
 //! becomes a reject `duplicate of ID`, skeletons are unioned by hash, rejects concatenated,
 //! and manifest.json says which folders were joined.
 
@@ -43,7 +43,10 @@ pub fn join(data: &[PathBuf], out: &Path, force: bool) -> Result<Summary, BuildE
     for ((d, m), paths) in data.iter().zip(&manifests).zip(&shard_paths) {
         summary.inputs += m.inputs;
         for path in paths {
-            let kept = dedupe.keep(shards::read_motions(path)?, &mut summary, &mut rejects);
+            let kept = dedupe.shard(path, out, &mut written, &mut summary, &mut rejects)?;
+            if kept.is_empty() {
+                super::write_split_shards(out, Vec::new(), &mut written)?;
+            }
             for row in &kept {
                 if !ids.insert(row.id.clone()) {
                     return Err(BuildError::Invalid(format!(
@@ -55,7 +58,6 @@ pub fn join(data: &[PathBuf], out: &Path, force: bool) -> Result<Summary, BuildE
                     )));
                 }
             }
-            super::write_split_shards(out, kept, &mut written)?;
         }
         for s in shards::read_skeletons(&d.join("skeletons.parquet"))? {
             skeletons.entry(s.skeleton.clone()).or_insert(s);

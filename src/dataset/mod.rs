@@ -96,6 +96,16 @@ pub(crate) fn write_split_shards(
     rows: Vec<MotionRow>,
     written: &mut Vec<String>,
 ) -> Result<(), BuildError> {
+    for rows in split_groups(rows) {
+        let name = format!("motions-{:05}.parquet", written.len());
+        shards::write_motions(&out.join(&name), &rows)?;
+        written.push(name);
+    }
+    Ok(())
+}
+
+/// `rows` by split, in the shard order of [`write_split_shards`] (no rows: one empty group).
+pub(crate) fn split_groups(rows: Vec<MotionRow>) -> Vec<Vec<MotionRow>> {
     let rank = |split: &str| ["train", "val", "test"].iter().position(|s| *s == split);
     let mut groups: std::collections::BTreeMap<(usize, String), Vec<MotionRow>> =
         std::collections::BTreeMap::new();
@@ -106,12 +116,7 @@ pub(crate) fn write_split_shards(
     if groups.is_empty() {
         groups.insert((0, "train".into()), Vec::new());
     }
-    for rows in groups.into_values() {
-        let name = format!("motions-{:05}.parquet", written.len());
-        shards::write_motions(&out.join(&name), &rows)?;
-        written.push(name);
-    }
-    Ok(())
+    groups.into_values().collect()
 }
 
 /// The motion shards of a dataset folder, sorted.

@@ -4,8 +4,11 @@ channel shifted by a small per-copy offset in every frame, so neither the resume
 nor the dedupe pass folds copies together). Builds each with the release binary and
 prints files/s, MB/s, peak RSS and the ratio of time per file to the smallest corpus;
 then checks that 4 `--shard` builds joined by `uvu merge` give the same bytes as one.
+With `--baseline BIN` (another uvu binary, e.g. a release build of an earlier commit) each
+corpus is built by both, one after the other, and the table gives the speed-up.
 
     python3 bench/scale.py [--sizes 1000 10000 50000] [--work /tmp/uvu-scale] [--keep]
+                           [--baseline BIN]
 """
 
 import argparse
@@ -53,6 +56,9 @@ def make_corpus(folder: pathlib.Path, size: int, files) -> int:
     """Writes `size` files under `folder`; returns their total bytes."""
     if folder.exists():
         shutil.rmtree(folder)
+    # The pipeline's caption index, read relative to --input.
+    index = DATA / "human" / "cmu" / "index"
+    shutil.copytree(index, folder / index.relative_to(DATA))
     total = 0
     for k in range(size):
         rel, lines, first = files[k % len(files)]
@@ -65,11 +71,11 @@ def make_corpus(folder: pathlib.Path, size: int, files) -> int:
     return total
 
 
-def run(args: list[str]) -> tuple[dict, float, float]:
+def run(args: list[str], uvu: pathlib.Path = UVU) -> tuple[dict, float, float]:
     """Runs uvu; returns its JSON summary, wall seconds and its own peak RSS in MiB."""
     with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
         start = time.perf_counter()
-        child = subprocess.Popen([str(UVU), *args, "--json"], stdout=out, stderr=err)
+        child = subprocess.Popen([str(uvu), *args, "--json"], stdout=out, stderr=err)
         _, status, usage = os.wait4(child.pid, 0)
         wall = time.perf_counter() - start
         out.seek(0)
@@ -91,23 +97,28 @@ def main() -> None:
     parser.add_argument("--work", type=pathlib.Path, default=pathlib.Path("/tmp/uvu-scale"))
     parser.add_argument("--shard-check", type=int, default=10000, help="corpus size for the 4-shard check")
     parser.add_argument("--keep", action="store_true", help="keep the corpora")
+    parser.add_argument("--baseline", type=pathlib.Path, help="another uvu binary to build each corpus with too")
     args = parser.parse_args()
     if not UVU.exists():
         subprocess.run(["cargo", "build", "--release", "--locked"], cwd=ROOT, check=True)
     files = sources()
-    rows = []
+    rows, baselines = [], []
     for size in sorted(args.sizes):
         corpus = args.work / f"corpus-{size}"
         t0 = time.perf_counter()
         total = make_corpus(corpus, size, files)
         made = time.perf_counter() - t0
         out = args.work / f"build-{size}"
+        build = ["build", "--source", "bvh", "--input", str(corpus), "--out", str(out), "--pipeline", str(PIPELINE)]
+        if args.baseline:
+            shutil.rmtree(out, ignore_errors=True)
+            summary, wall, rss = run(build, args.baseline)
+            baselines.append((size, total, wall, rss, summary))
+            report("baseline", size, total, made, wall, rss, summary)
         shutil.rmtree(out, ignore_errors=True)
-        summary, wall, rss = run(["build", "--source", "bvh", "--input", str(corpus), "--out", str(out), "--pipeline", str(PIPELINE)])
+        summary, wall, rss = run(build)
         rows.append((size, total, wall, rss, summary))
-        print(f"{size:>6} files {total / 1e6:>8.0f} MB  made in {made:.0f} s  built in {wall:.1f} s  "
-              f"{size / wall:>6.0f} files/s  {total / 1e6 / wall:>6.0f} MB/s  peak RSS {rss:.0f} MiB  "
-              f"clips {summary['clips']}  rejects {summary['rejects']}", flush=True)
+        report("uvu", size, total, made, wall, rss, summary)
         if size == args.shard_check:
             workers = []
             for i in range(4):
@@ -128,6 +139,18 @@ def main() -> None:
     print("\nsize    s/file ratio to smallest")
     for size, _, wall, _, _ in rows:
         print(f"{size:>6}  {wall / size * 1e3:.3f} ms  {wall / size / base:.2f}")
+    if baselines:
+        print("\n| files | MB | baseline s | uvu s | speed-up | baseline MB/s | uvu MB/s | baseline files/s | uvu files/s | baseline peak RSS MiB | uvu peak RSS MiB |")
+        print("|---|---|---|---|---|---|---|---|---|---|---|")
+        for (size, total, bw, brss, _), (_, _, w, rss, _) in zip(baselines, rows):
+            print(f"| {size} | {total / 1e6:.0f} | {bw:.1f} | {w:.1f} | {bw / w:.2f}x | {total / 1e6 / bw:.0f} | "
+                  f"{total / 1e6 / w:.0f} | {size / bw:.0f} | {size / w:.0f} | {brss:.0f} | {rss:.0f} |")
+
+
+def report(who: str, size: int, total: int, made: float, wall: float, rss: float, summary: dict) -> None:
+    print(f"{who:>8} {size:>6} files {total / 1e6:>8.0f} MB  made in {made:.0f} s  built in {wall:.1f} s  "
+          f"{size / wall:>6.0f} files/s  {total / 1e6 / wall:>6.0f} MB/s  peak RSS {rss:.0f} MiB  "
+          f"clips {summary['clips']}  rejects {summary['rejects']}", flush=True)
 
 
 if __name__ == "__main__":

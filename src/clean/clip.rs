@@ -312,13 +312,25 @@ impl Clip {
     #[must_use]
     pub fn slice(&self, start: usize, end: usize) -> Clip {
         let n = self.joints();
-        let mut out = self.clone();
-        out.frames = end - start;
-        out.rotations = self.rotations[start * n..end * n].to_vec();
-        out.translations = self.translations[start * n..end * n].to_vec();
-        out.raw_start_frame =
-            self.raw_start_frame + (start as f64 * self.raw_step).round() as usize;
-        out
+        // Field by field: a clone of the whole clip would copy every frame per window.
+        Clip {
+            names: self.names.clone(),
+            canonical: self.canonical.clone(),
+            unmapped: self.unmapped.clone(),
+            parents: self.parents.clone(),
+            offsets: self.offsets.clone(),
+            orders: self.orders.clone(),
+            end_sites: self.end_sites.clone(),
+            moving: self.moving.clone(),
+            frame_time_s: self.frame_time_s,
+            frames: end - start,
+            rotations: self.rotations[start * n..end * n].to_vec(),
+            translations: self.translations[start * n..end * n].to_vec(),
+            raw_start_frame: self.raw_start_frame + (start as f64 * self.raw_step).round() as usize,
+            raw_step: self.raw_step,
+            diameter_raw: self.diameter_raw,
+            passes: self.passes.clone(),
+        }
     }
 }
 

@@ -1,15 +1,17 @@
 //! `uvu build` and `uvu merge`: a raw folder to a dataset folder (CONTRACTS.md "Shards").
 //!
 //! Inputs are sorted by relative path and cut into chunks of `chunk_files` files. Each
-//! chunk is processed in parallel (rayon) and written to `OUT/.chunks/chunk-NNNNN/` (its
-//! motion shards, one per split in the dataset's own format, skeletons, rejects, then
-//! `done.json` listing its inputs and their sha256) by a writer thread while the next chunk
-//! is processed: memory stays bounded by two chunks, a rerun skips chunks whose inputs are
-//! unchanged, and `--shard I/N` gives worker I the chunks k with k mod N = I. Merging reads
-//! the chunks' clip metadata in order (not Theta), dedupes identical clips across all of
-//! them (the first wins; later ones become rejects "duplicate of ID"), and links each chunk
-//! shard into the dataset as `motions-NNNNN.parquet` (a copy where no hard link can be made;
-//! rewritten only where a duplicate was dropped from it), then writes `skeletons.parquet`,
+//! chunk is processed in parallel (rayon), its clips that copy an earlier clip of the build
+//! are left out, and it is written to `OUT/.chunks/chunk-NNNNN/` (its motion shards, one per
+//! split, in the dataset's own format; skeletons; rejects; then `done.json` listing its
+//! inputs with their sha256 and the copies) by a writer thread while the next chunk is
+//! processed ([`WRITERS`] at a time): memory stays bounded by three chunks, a rerun skips
+//! chunks whose inputs are unchanged, and `--shard I/N` gives worker I the chunks k with
+//! k mod N = I. Merging reads the chunks' clip metadata in order (not Theta), dedupes
+//! identical clips across all of them (the first wins; later ones become rejects "duplicate
+//! of ID"), links each chunk shard into the dataset as `motions-NNNNN.parquet` (a copy where
+//! no hard link can be made; rewritten only where the merge dropped a copy from it: a
+//! worker's copy of another worker's clip), then writes `skeletons.parquet`,
 //! `rejects.parquet` and `manifest.json`. A build without `--shard` merges itself, so one
 //! build and N merged workers give the same bytes.
 
@@ -29,6 +31,9 @@ use crate::progress::Progress;
 
 pub use super::file::{FileResult, process_file, skeleton_row, theta_row};
 use super::{captions, humanml3d};
+
+/// Chunks written at the same time (each by its own thread) while the next is processed.
+const WRITERS: usize = 2;
 
 /// What a build reads and writes.
 #[derive(Clone, Debug)]
@@ -238,7 +243,7 @@ impl Dedupe {
             let ids: HashSet<&str> = kept.iter().map(|r| r.id.as_str()).collect();
             let mut rows = shards::read_motions(file)?;
             rows.retain(|r| ids.contains(r.id.as_str()));
-            shards::write_motions(&to, &rows)?;
+            shards::write_motions(&to, rows)?;
         }
         written.push(name);
         Ok(kept)
@@ -430,11 +435,12 @@ pub fn build(opts: &BuildOptions, progress: &dyn Progress) -> Result<Summary, Bu
     let mut resumed = 0;
     let mut known = HashSet::new();
     std::thread::scope(|scope| {
-        // Chunk k is written while chunk k + 1 is processed.
-        let mut writing: Option<std::thread::ScopedJoinHandle<Result<(), BuildError>>> = None;
-        let wait = |writing: Option<std::thread::ScopedJoinHandle<_>>| match writing {
-            Some(w) => w.join().unwrap_or_else(|p| std::panic::resume_unwind(p)),
-            None => Ok(()),
+        // A chunk's write (one thread: encoding and compressing its shards) takes about as
+        // long as processing the next on every core, so two chunks are written at a time
+        // while a third is processed.
+        let mut writing = std::collections::VecDeque::new();
+        let wait = |w: std::thread::ScopedJoinHandle<Result<(), BuildError>>| {
+            w.join().unwrap_or_else(|p| std::panic::resume_unwind(p))
         };
         for &k in &mine {
             let inputs = &files[k * size..((k + 1) * size).min(files.len())];
@@ -444,13 +450,15 @@ pub fn build(opts: &BuildOptions, progress: &dyn Progress) -> Result<Summary, Bu
             }
             let results = process_chunk(opts, inputs, &side, progress);
             let copies = copies(&results, &mut known);
-            wait(writing.take())?;
+            while writing.len() >= WRITERS {
+                wait(writing.pop_front().expect("not empty"))?;
+            }
             let side_sha256 = side_sha256(&side);
-            writing = Some(
+            writing.push_back(
                 scope.spawn(move || write_chunk(opts, k, inputs, results, side_sha256, copies)),
             );
         }
-        wait(writing)
+        writing.into_iter().try_for_each(wait)
     })?;
     let mut summary = if opts.shard.is_none() {
         merge_with(std::slice::from_ref(&opts.out), &opts.out, &nearest, None)?
@@ -603,7 +611,7 @@ fn write_chunk(
     done.duplicates.clone_from(&copies);
     for (i, rows) in super::split_groups(motions).into_iter().enumerate() {
         let name = format!("motions-{i}.parquet");
-        shards::write_motions(&dir.join(&name), &rows)?;
+        shards::write_motions(&dir.join(&name), rows)?;
         done.shards.push(name);
     }
     let skeletons: Vec<SkeletonRow> = skeletons.into_values().collect();

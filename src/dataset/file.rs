@@ -224,8 +224,13 @@ pub fn theta_row(c: &Clip, skeleton: &str) -> (Vec<f32>, [f64; 3], String) {
     let start = theta.start_position.to_array();
     let mut h = Sha256::new();
     h.update(skeleton.as_bytes());
-    for v in &theta.values {
-        h.update(v.to_le_bytes());
+    // The values' bytes in blocks (one update per value costs more than the hashing).
+    let mut block = [0u8; 4096];
+    for values in theta.values.chunks(block.len() / 4) {
+        for (b, v) in block.chunks_exact_mut(4).zip(values) {
+            b.copy_from_slice(&v.to_le_bytes());
+        }
+        h.update(&block[..values.len() * 4]);
     }
     for v in start {
         h.update(v.to_le_bytes());

@@ -98,7 +98,7 @@ pub(crate) fn write_split_shards(
 ) -> Result<(), BuildError> {
     for rows in split_groups(rows) {
         let name = format!("motions-{:05}.parquet", written.len());
-        shards::write_motions(&out.join(&name), &rows)?;
+        shards::write_motions(&out.join(&name), rows)?;
         written.push(name);
     }
     Ok(())

@@ -45,9 +45,11 @@ fn polars_err(path: &Path) -> impl Fn(PolarsError) -> ShardError + '_ {
 }
 
 /// Writes `df` to `path` through a temporary file in the same folder and a rename, so a
-/// crash never leaves a half-written shard. Zstd, statistics on, one row group per 4096
-/// rows: the same bytes for the same rows on every machine.
+/// crash never leaves a half-written shard. Zstd level 1 (on Theta 0.8% smaller than
+/// level 3, and faster: bench/README.md), statistics on, one row group per 4096 rows: the
+/// same bytes for the same rows on every machine.
 pub fn write_parquet(path: &Path, df: &mut DataFrame) -> Result<(), ShardError> {
+    let zstd_level = polars_utils::compression::ZstdLevel::try_new(1).expect("a zstd level");
     let tmp = path.with_extension("parquet.tmp");
     let io = |err| ShardError::Io {
         path: tmp.display().to_string(),
@@ -55,7 +57,7 @@ pub fn write_parquet(path: &Path, df: &mut DataFrame) -> Result<(), ShardError> 
     };
     let file = File::create(&tmp).map_err(io)?;
     ParquetWriter::new(file)
-        .with_compression(ParquetCompression::Zstd(None))
+        .with_compression(ParquetCompression::Zstd(Some(zstd_level)))
         .with_row_group_size(Some(4096))
         .finish(df)
         .map_err(polars_err(path))?;

@@ -130,26 +130,15 @@ fn string_lists<'a>(name: &str, n: usize, values: impl Iterator<Item = &'a [Stri
     b.finish().into_series().into_column()
 }
 
-fn f32_lists<'a>(name: &str, n: usize, values: impl Iterator<Item = &'a [f32]>) -> Column {
-    let mut b =
-        ListPrimitiveChunkedBuilder::<Float32Type>::new(name.into(), n, n, DataType::Float32);
-    for v in values {
-        b.append_slice(v);
-    }
-    b.finish().into_series().into_column()
-}
-
-fn f64_lists<'a>(name: &str, n: usize, values: impl Iterator<Item = &'a [f64]>) -> Column {
-    let mut b =
-        ListPrimitiveChunkedBuilder::<Float64Type>::new(name.into(), n, n, DataType::Float64);
-    for v in values {
-        b.append_slice(v);
-    }
-    b.finish().into_series().into_column()
-}
-
-fn i32_lists<'a>(name: &str, n: usize, values: impl Iterator<Item = &'a [i32]>) -> Column {
-    let mut b = ListPrimitiveChunkedBuilder::<Int32Type>::new(name.into(), n, n, DataType::Int32);
+/// A list column of numbers, its values buffer allocated once.
+fn lists<T: PolarsNumericType>(name: &str, values: &[&[T::Native]]) -> Column {
+    let total = values.iter().map(|v| v.len()).sum();
+    let mut b = ListPrimitiveChunkedBuilder::<T>::new(
+        name.into(),
+        values.len(),
+        total,
+        T::get_static_dtype(),
+    );
     for v in values {
         b.append_slice(v);
     }
@@ -362,9 +351,15 @@ fn frame<R>(path: &Path, cols: &[Col<R>], rows: &[R]) -> Result<DataFrame, Shard
                     Column::new(name.into(), rows.iter().map(get).collect::<Vec<_>>())
                 }
                 Field::Strs(get, _) => string_lists(name, n, rows.iter().map(get)),
-                Field::I32s(get, _) => i32_lists(name, n, rows.iter().map(get)),
-                Field::F32s(get, _) => f32_lists(name, n, rows.iter().map(get)),
-                Field::F64s(get, _) => f64_lists(name, n, rows.iter().map(get)),
+                Field::I32s(get, _) => {
+                    lists::<Int32Type>(name, &rows.iter().map(get).collect::<Vec<_>>())
+                }
+                Field::F32s(get, _) => {
+                    lists::<Float32Type>(name, &rows.iter().map(get).collect::<Vec<_>>())
+                }
+                Field::F64s(get, _) => {
+                    lists::<Float64Type>(name, &rows.iter().map(get).collect::<Vec<_>>())
+                }
             }
         })
         .collect();
@@ -489,8 +484,11 @@ fn rows_of<'c, R: Default + Clone + 'static>(
 }
 
 /// Writes clips as one `motions-NNNNN.parquet` shard.
-pub fn write_motions(path: &Path, rows: &[MotionRow]) -> Result<(), ShardError> {
-    write(path, MOTION, rows)
+pub fn write_motions(path: &Path, rows: Vec<MotionRow>) -> Result<(), ShardError> {
+    // The rows go before the encoding: Theta is held once, in the frame, while it is written.
+    let mut df = frame(path, MOTION, &rows)?;
+    drop(rows);
+    write_parquet(path, &mut df)
 }
 
 /// Writes `skeletons.parquet`.
@@ -589,7 +587,7 @@ mod tests {
                 ..MotionRow::default()
             })
             .collect();
-        write_motions(&path, &rows).unwrap();
+        write_motions(&path, rows.clone()).unwrap();
         assert_eq!(read_motions(&path).unwrap(), rows);
         // The same shard with row 2's fps null.
         let mut df = read_parquet(&path, None).unwrap();

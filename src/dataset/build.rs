@@ -283,12 +283,12 @@ struct ChunkDone {
     /// The clips left out of its shards as copies of an earlier clip of the build (each
     /// becomes a reject "duplicate of ID" in the merge).
     #[serde(default)]
-    duplicates: Vec<Copy>,
+    duplicates: Vec<ClipCopy>,
 }
 
 /// A clip whose content hash an earlier clip has.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-struct Copy {
+struct ClipCopy {
     id: String,
     raw_path: String,
     content_hash: String,
@@ -298,12 +298,12 @@ struct Copy {
 /// chunks) or an earlier clip of theirs has; the others' hashes are added to `known`.
 /// Leaving them out of the chunk's shards is what lets the merge link the shards as they
 /// are; copies of other workers' chunks are dropped by the merge.
-fn copies(results: &[FileResult], known: &mut HashSet<String>) -> Vec<Copy> {
+fn copies(results: &[FileResult], known: &mut HashSet<String>) -> Vec<ClipCopy> {
     results
         .iter()
         .flat_map(|r| &r.motions)
         .filter(|m| !known.insert(m.content_hash.clone()))
-        .map(|m| Copy {
+        .map(|m| ClipCopy {
             id: m.id.clone(),
             raw_path: m.raw_path.clone(),
             content_hash: m.content_hash.clone(),
@@ -571,7 +571,7 @@ fn write_chunk(
     inputs: &[String],
     results: Vec<FileResult>,
     side_sha256: String,
-    copies: Vec<Copy>,
+    copies: Vec<ClipCopy>,
 ) -> Result<(), BuildError> {
     let dir = chunk_dir(&opts.out, k);
     let _ = std::fs::remove_file(dir.join("done.json"));

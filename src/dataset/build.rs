@@ -5,7 +5,7 @@
 //! are left out, and it is written to `OUT/.chunks/chunk-NNNNN/` (its motion shards, one per
 //! split, in the dataset's own format; skeletons; rejects; then `done.json` listing its
 //! inputs with their sha256 and the copies) by a writer thread while the next chunk is
-//! processed ([`WRITERS`] at a time): memory stays bounded by three chunks, a rerun skips
+//! processed (two at a time): memory stays bounded by three chunks, a rerun skips
 //! chunks whose inputs are unchanged, and `--shard I/N` gives worker I the chunks k with
 //! k mod N = I. Merging reads the chunks' clip metadata in order (not Theta), dedupes
 //! identical clips across all of them (the first wins; later ones become rejects "duplicate

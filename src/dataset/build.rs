@@ -513,14 +513,13 @@ fn chunk_is_done(
     if !same {
         return Ok(false);
     }
-    let mut mine = Vec::new();
+    let mut mine = HashSet::new();
     for shard in &done.shards {
         let Ok(rows) = shards::read_motion_metadata(&dir.join(shard)) else {
             return Ok(false);
         };
         mine.extend(rows.into_iter().map(|r| r.content_hash));
     }
-    let mine: HashSet<String> = mine.into_iter().filter(|h| !known.contains(h)).collect();
     let copies_hold = done
         .duplicates
         .iter()
@@ -606,9 +605,11 @@ fn write_chunk(
         }
         rejects.extend(r.rejects);
     }
-    let dropped: HashSet<&str> = copies.iter().map(|c| c.id.as_str()).collect();
-    motions.retain(|r| !dropped.contains(r.id.as_str()));
-    done.duplicates.clone_from(&copies);
+    {
+        let dropped: HashSet<&str> = copies.iter().map(|c| c.id.as_str()).collect();
+        motions.retain(|r| !dropped.contains(r.id.as_str()));
+    }
+    done.duplicates = copies;
     for (i, rows) in super::split_groups(motions).into_iter().enumerate() {
         let name = format!("motions-{i}.parquet");
         shards::write_motions(&dir.join(&name), rows)?;

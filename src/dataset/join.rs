@@ -1,8 +1,9 @@
 //! `uvu merge` of complete dataset folders: builds of other sources or inputs, and the
 //! outputs of `uvu augment`, joined into one dataset. Each input's motion shards are
-//! linked (or copied) in order (renumbered), a clip whose motion (content hash) an earlier one has
-//! becomes a reject `duplicate of ID`, skeletons are unioned by hash, rejects concatenated,
-//! and manifest.json says which folders were joined.
+//! linked (or copied) in order (renumbered), a clip whose motion (content hash) an earlier
+//! one has becomes a reject `duplicate of ID` (its shard rewritten without it), skeletons
+//! are unioned by hash, rejects concatenated, and manifest.json says which folders were
+//! joined.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};

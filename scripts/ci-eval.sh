@@ -2,7 +2,8 @@
 # The metric regression (issue 7): rebuild the bundled evaluation set (samples/) and, where
 # ../shared/data is present, the dev corpus' test split with the transfer benchmark (one
 # topology variant of every clip); evaluate the shipped tokenizers with the shipped
-# evaluator; `uvu eval --check` each against its committed metrics/ file (2% relative
+# evaluator, and the shipped generator (`uvu eval --generate`: text to motion on the test
+# captions); `uvu eval --check` each against its committed metrics/ file (2% relative
 # tolerance, each metric in its own direction, per subset, seen/unseen, source and the
 # transfer figures). UPDATE=1 rewrites metrics/ instead (after retraining a shipped model).
 set -euo pipefail
@@ -28,6 +29,9 @@ if [ -d ../shared/data ]; then
     $uvu build --source bvh --input ../shared/data --pipeline pipelines/dev.toml --out "$out/dev" --json >/dev/null
     $uvu augment --data "$out/dev" --out "$out/dev-topology" --topology 1 --json >/dev/null
     check dev-test --data "$out/dev" --split test --transfer "$out/dev-topology"
+    # Text to motion: the shipped generator beside its references on the test captions.
+    models=(--generate models/generator --evaluator models/evaluator)
+    check dev-generate --data "$out/dev" --split test
 else
     echo "SKIPPED: the dev test split regression needs ../shared/data"
 fi

@@ -3,8 +3,8 @@
 # dataset from them, print its tables, augment it (rest poses, mirror, topology), export a
 # cleaned and an augmented clip back to BVH, describe and convert each raw file (BVH, FBX,
 # GLB), then run the shipped tokenizer: tokenize, decode, transfer a walk onto the dog,
-# reconstruct, draw pictures of them (uvu render), and evaluate both shipped tokenizers on
-# the dataset. The name embeddings of the build and the model commands need the Python
+# reconstruct, generate from a caption and in between two walks, draw pictures (uvu
+# render), and evaluate both shipped tokenizers on the dataset. The name embeddings of the build and the model commands need the Python
 # side's ONNX Runtime and text encoder: scripts/setup-python.sh (idempotent) makes them
 # first, while nothing else runs. Everything goes to out/examples/.
 set -euo pipefail
@@ -34,6 +34,10 @@ $uvu decode "$out/walk.codes.json" --skeleton "$walk" -o "$out/walk_decoded.bvh"
 $uvu transfer "$walk" --to "$dog" -o "$out/walk_on_dog.bvh"
 $uvu reconstruct "$dog" -o "$out/dog_reconstructed.bvh"
 $uvu reconstruct "$walk" -o "$out/walk_reconstructed.bvh"
+# Text to motion (models/generator) on both skeletons, and a walk between the two walks.
+$uvu generate "walk, active" --skeleton "$walk" --seconds 4 -o "$out/generated_walk.bvh"
+$uvu generate "walk, active" --skeleton "$dog" --seconds 4 -o "$out/generated_walk_on_dog.bvh"
+$uvu inbetween "$walk" samples/cmu_07_12_brisk_walk.bvh --frames 30 --text "walk" -o "$out/between.bvh"
 # Pictures (uvu render): the cleaned walk, its mirror and its transfer onto the dog, four
 # poses each (README: docs/examples.png), and the walk against its reconstruction, joints
 # coloured by their error (models/nec-rvq6/card.md: reconstruction.gif).

@@ -21,7 +21,7 @@ pub struct SamplingArgs {
     seed: u64,
     /// Classifier-free guidance g, 0 to 20: 0 ignores the caption, 1 is the conditional
     /// model, more follows the caption harder.
-    #[arg(long, default_value_t = 4.0, value_parser = guidance, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = Sampling::default().guidance, value_parser = guidance, allow_hyphen_values = true)]
     guidance: f32,
     /// Iterations of the first layer's parallel decoding, 1 to 1000.
     #[arg(long, default_value_t = 10, value_parser = super::positive, allow_hyphen_values = true)]
@@ -40,11 +40,11 @@ pub struct SamplingArgs {
     threads: usize,
 }
 
-fn guidance(text: &str) -> Result<f32, String> {
+pub(super) fn guidance(text: &str) -> Result<f32, String> {
     super::number(text, (0.0, true), (20.0, true))
 }
 
-fn temperature(text: &str) -> Result<f32, String> {
+pub(super) fn temperature(text: &str) -> Result<f32, String> {
     super::number(text, (0.0, true), (10.0, true))
 }
 
@@ -95,19 +95,9 @@ pub struct InbetweenArgs {
 }
 
 impl SamplingArgs {
-    /// The generator, its tokenizer (models/NAME of model.json's `tokenizer`), the sampling.
+    /// The generator, its tokenizer and the sampling.
     fn load(&self, conditioned: bool) -> Result<(Generator, Tokenizer, Sampling)> {
-        let dir = match &self.model {
-            Some(d) => d.clone(),
-            None => default_model("generator")?.dir,
-        };
-        let generator = Generator::load(&dir, self.threads)?;
-        let name = generator
-            .info
-            .tokenizer
-            .clone()
-            .with_context(|| format!("{}: model.json names no tokenizer", dir.display()))?;
-        let tokenizer = Tokenizer::load(&models_dir().join(name), self.threads)?;
+        let (generator, tokenizer) = load(self.model.as_deref(), self.threads)?;
         let sampling = Sampling {
             iterations: self.steps,
             guidance: if conditioned { self.guidance } else { 0.0 },
@@ -117,6 +107,23 @@ impl SamplingArgs {
         };
         Ok((generator, tokenizer, sampling))
     }
+}
+
+/// The generator in `dir` (default: the shipped default one) and its tokenizer, models/NAME
+/// of its model.json's `tokenizer`.
+pub(super) fn load(dir: Option<&Path>, threads: usize) -> Result<(Generator, Tokenizer)> {
+    let dir = match dir {
+        Some(d) => d.to_path_buf(),
+        None => default_model("generator")?.dir,
+    };
+    let generator = Generator::load(&dir, threads)?;
+    let name = generator
+        .info
+        .tokenizer
+        .clone()
+        .with_context(|| format!("{}: model.json names no tokenizer", dir.display()))?;
+    let tokenizer = Tokenizer::load(&models_dir().join(name), threads)?;
+    Ok((generator, tokenizer))
 }
 
 fn caption(generator: &mut Generator, text: &str, threads: usize) -> Result<()> {

@@ -5,6 +5,8 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use serde_json::json;
+use uvu::generate::Sampling;
+use uvu::generate::eval::{GenerationOptions, generation_metrics};
 use uvu::metrics::eval::{self, EvalOptions, EvalSet, EvaluatorSpace};
 use uvu::metrics::report::{self, MetricsFile};
 use uvu::model::tokenizer::default_model;
@@ -32,6 +34,10 @@ impl Split {
             Split::All => "all",
         }
     }
+}
+
+fn samples(text: &str) -> Result<usize, String> {
+    super::number(text, (1, true), (100, true))
 }
 
 /// The table `uvu eval` prints.
@@ -238,6 +244,23 @@ pub struct EvalArgs {
     /// joints against the exact ground truth, and the token-distance correlation).
     #[arg(long, value_name = "DIR")]
     pub transfer: Option<PathBuf>,
+    /// A generator folder: benchmark text to motion instead of tokenizers. Each captioned
+    /// clip of the split is generated for one of its captions on its own skeleton and
+    /// length, beside the train clips nearest the caption (`retrieval`), random train
+    /// clips (`random`) and the clip itself (ground truth): FID, R-Precision, matching
+    /// score, diversity, multimodality; and each species' captions decoded on the other
+    /// species' most used train skeleton (`human on quadruped`).
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["models", "transfer"])]
+    pub generate: Option<PathBuf>,
+    /// With --generate: motions per caption, 1 to 100 (multimodality needs 2).
+    #[arg(long, default_value_t = 3, value_parser = samples, allow_hyphen_values = true)]
+    pub samples: usize,
+    /// With --generate: the classifier-free guidance, 0 to 20.
+    #[arg(long, default_value_t = Sampling::default().guidance, value_parser = super::generate::guidance, allow_hyphen_values = true, requires = "generate")]
+    pub guidance: f32,
+    /// With --generate: the softmax temperature, 0 to 10.
+    #[arg(long, default_value_t = Sampling::default().temperature, value_parser = super::generate::temperature, allow_hyphen_values = true, requires = "generate")]
+    pub temperature: f32,
     /// Repeats of the shuffled text metrics and diversity, 1 to 1000.
     #[arg(long, default_value_t = 20, value_parser = super::positive, allow_hyphen_values = true)]
     pub repeats: usize,
@@ -447,6 +470,9 @@ pub fn eval(a: &EvalArgs) -> Result<()> {
         Some(d) => d.clone(),
         None => default_model("evaluator")?.dir,
     };
+    if let Some(generator) = &a.generate {
+        return eval_generate(a, generator, data, &evaluator_dir, &output);
+    }
     let mut text = text_encoder(a.threads)?;
     let set = EvalSet::load(data, a.split.name(), &mut text)?;
     let aug = match &a.transfer {
@@ -513,6 +539,69 @@ pub fn eval(a: &EvalArgs) -> Result<()> {
             );
         }
     }
+    Ok(())
+}
+
+/// `uvu eval --generate`: the text-to-motion benchmark on the split's captions, its
+/// references drawn from the train split.
+fn eval_generate(
+    a: &EvalArgs,
+    dir: &Path,
+    data: &Path,
+    evaluator_dir: &Path,
+    output: &uvu::fsio::Output,
+) -> Result<()> {
+    if a.split != Split::Test {
+        bail!("--generate evaluates the test split: its references are the train clips");
+    }
+    let (mut generator, mut tokenizer) = super::generate::load(Some(dir), a.threads)?;
+    let mut text = text_encoder(a.threads)?;
+    let test = EvalSet::load(data, "test", &mut text)?;
+    let train = EvalSet::load(data, "train", &mut text)?;
+    let mut evaluator = Evaluator::load(evaluator_dir, a.threads)?;
+    let opts = GenerationOptions {
+        sampling: Sampling {
+            guidance: a.guidance,
+            temperature: a.temperature,
+            ..Sampling::default()
+        },
+        samples: a.samples,
+        eval: EvalOptions {
+            repeats: a.repeats,
+            ..EvalOptions::default()
+        },
+    };
+    let bar = Bar::new(false, "captions");
+    bar.set_total(test.clips.iter().filter(|c| !c.texts.is_empty()).count() as u64);
+    let result = generation_metrics(
+        &mut generator,
+        &mut tokenizer,
+        &mut evaluator,
+        &mut text,
+        [&test, &train],
+        &opts,
+        &|n| bar.advance(n as u64),
+    )?;
+    bar.0.finish_and_clear();
+    let metrics = MetricsFile {
+        models: result.rows,
+        ground_truth: Some(result.ground_truth),
+        data: data.display().to_string(),
+        split: "test".into(),
+        evaluator: Some(evaluator.info.name.clone()),
+        clips: Some(test.clips.len()),
+    };
+    write_json(&metrics, output)?;
+    if *output == uvu::fsio::Output::Stdout {
+        return Ok(());
+    }
+    outln!("{}", report::table(&metrics, a.table.name()).trim_end());
+    outln!(
+        "{} motions generated and decoded in {:.1} s ({} per caption)",
+        result.motions,
+        result.seconds,
+        opts.samples
+    );
     Ok(())
 }
 

@@ -524,7 +524,7 @@ fn motion_entry(entry: &mut SubsetMetrics, errors: &[MotionErrors]) {
     (entry.geodist_deg, entry.ci95.geodist_deg) = geodist;
 }
 
-fn embedding_entry(
+pub fn embedding_entry(
     entry: &mut SubsetMetrics,
     members: &[usize],
     space: &EvaluatorSpace,

@@ -102,6 +102,10 @@ pub struct SubsetMetrics {
     pub matching_score: Option<f64>,
     #[serde(default)]
     pub diversity: Option<f64>,
+    /// Text to motion (`uvu eval --generate`): the mean distance between the motions drawn
+    /// for one caption.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub multimodality: Option<f64>,
     /// 95% half-widths: over clips for the errors, over repeats for the rest.
     #[serde(default)]
     pub ci95: Ci95,
@@ -155,6 +159,8 @@ pub struct Ci95 {
     pub r_precision: Option<[f64; 3]>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub matching_score: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub multimodality: Option<f64>,
 }
 
 /// The transfer benchmark (`uvu eval --transfer`; `metrics::eval::transfer_metrics`).
@@ -187,8 +193,9 @@ impl ModelMetrics {
 /// The metrics as a table, `md` or `csv`: one row per group of clips (subset, then source)
 /// and model (the ground truth first, where there is one), with the clips each model took
 /// of the group's, MPJPE (pooled, per clip, on 64-frame windows), MPJPE-NT, GeoDist, R@1,
-/// R@3, FID and, where another model refused some of its clips, MPJPE on the clips all
-/// models took (and their count).
+/// R@3, FID, matching score, diversity, multimodality and, where another model refused
+/// some of its clips, MPJPE on the clips all models took (and their count); a column with
+/// no figure in any row is left out.
 #[must_use]
 pub fn table(metrics: &MetricsFile, format: &str) -> String {
     let mut groups: Vec<String> = metrics
@@ -210,6 +217,9 @@ pub fn table(metrics: &MetricsFile, format: &str) -> String {
         "R@1",
         "R@3",
         "FID",
+        "matching",
+        "diversity",
+        "multimodality",
         "MPJPE on clips all took",
     ]
     .map(String::from)
@@ -245,12 +255,27 @@ pub fn table(metrics: &MetricsFile, format: &str) -> String {
                 num(r(0), 3),
                 num(r(2), 3),
                 num(e.fid, 3),
+                num(e.matching_score, 3),
+                num(e.diversity, 3),
+                num(e.multimodality, 3),
                 e.common
                     .as_ref()
                     .map_or("-".into(), |c| format!("{} ({})", num(c.mpjpe, 4), c.clips)),
             ]);
         }
     }
+    // A column no row has a figure in is left out.
+    let shown: Vec<bool> = (0..header.len())
+        .map(|k| k < 3 || lines.iter().any(|r| r[k] != "-"))
+        .collect();
+    let keep = |r: Vec<String>| -> Vec<String> {
+        r.into_iter()
+            .zip(&shown)
+            .filter_map(|(x, &s)| s.then_some(x))
+            .collect()
+    };
+    let header = keep(header);
+    let lines: Vec<Vec<String>> = lines.into_iter().map(keep).collect();
     if format == "csv" {
         std::iter::once(header)
             .chain(lines)

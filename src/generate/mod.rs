@@ -8,6 +8,8 @@
 //! the residual transformer. Classifier-free guidance mixes the two runs of a model,
 //! `uncond + g (cond - uncond)`: g = 0 is the unconditional model, 1 the conditional one.
 
+pub mod eval;
+
 use std::f64::consts::FRAC_PI_2;
 
 use crate::features::Theta;
@@ -35,7 +37,9 @@ impl Default for Sampling {
     fn default() -> Sampling {
         Sampling {
             iterations: 10,
-            guidance: 4.0,
+            // The best FID and R-Precision of 1, 2, 4 and 8 on the dev test split
+            // (models/generator/card.md).
+            guidance: 2.0,
             temperature: 1.0,
             top_k: 0,
             seed: 0,

@@ -272,6 +272,25 @@ fn builds_are_deterministic_and_shards_merge_to_the_same_dataset() {
     // A merge with a worker missing names the missing chunks.
     let err = build::merge(&data[..3], merged.path(), true).unwrap_err();
     assert!(err.to_string().contains("missing"), "{err}");
+    // A chunk as an older uvu wrote it (no shard list): the merge refuses it with the
+    // reason, and the worker's build again rewrites it.
+    let chunks = workers[0].path().join(".chunks");
+    let chunk = std::fs::read_dir(&chunks)
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
+    let done = chunk.join("done.json");
+    let mut json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&done).unwrap()).unwrap();
+    json.as_object_mut().unwrap().remove("shards");
+    std::fs::write(&done, serde_json::to_vec(&json).unwrap()).unwrap();
+    let err = build::merge(&data, merged.path(), true).unwrap_err();
+    assert!(err.to_string().contains("written by an older uvu"), "{err}");
+    build_into(workers[0].path(), Some((0, 4)), 16);
+    build::merge(&data, merged.path(), true).unwrap();
+    assert_eq!(dataset_bytes(a.path()), dataset_bytes(merged.path()));
 }
 
 #[test]

@@ -176,7 +176,6 @@ fn passes_lists_and_explains() {
         "translation",
         "bone_length",
         "names",
-        "rest_orient",
         "scale",
         "resample",
     ] {

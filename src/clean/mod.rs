@@ -14,7 +14,6 @@ pub mod names;
 pub mod names_pass;
 mod reroot;
 mod resample;
-mod rest_orient;
 mod root_fix;
 mod scale;
 mod translation;
@@ -91,21 +90,15 @@ pub trait Pass: Sync {
     fn doc(&self) -> &'static str;
     /// Runs the pass on a clip.
     fn run(&self, clip: &mut Clip, cx: &Context) -> Result<PassReport, Rejected>;
-    /// Whether a pipeline that names no passes runs it.
-    fn by_default(&self) -> bool {
-        true
-    }
 }
 
-/// Every pass, in the default order (a pipeline without `passes` runs those
-/// [`Pass::by_default`]).
-pub static PASSES: [&dyn Pass; 8] = [
+/// Every pass, in the default order.
+pub static PASSES: [&dyn Pass; 7] = [
     &drop_joints::DropJoints,
     &root_fix::RootFix,
     &translation::Translation,
     &bone_length::BoneLength,
     &names_pass::Names,
-    &rest_orient::RestOrient,
     &scale::Scale,
     &resample::Resample,
 ];

@@ -114,46 +114,28 @@ pub fn generation_metrics(
         progress(1);
     }
     let seconds = started.elapsed().as_secs_f64();
-    // The tokenizer's own reconstruction of each clip: what a generator of its codes at best gives.
+    // The tokenizer's own reconstruction of each clip: what a generator of its codes at
+    // best gives.
     let mut reconstruction: Rows = vec![vec![None; n]];
     for &i in &captioned {
         let clip = &test.clips[i];
         let skeleton = &test.inputs[clip.skeleton];
-        let padded = pad_frames(&clip.theta, r);
-        let c = tokenizer.encode(&[&padded], skeleton)?.remove(0);
-        reconstruction[0][i] = Some(judge(
-            tokenizer,
-            evaluator,
-            &c,
-            clip.theta.frames,
-            skeleton,
-        )?);
+        let c = tokenizer
+            .encode(&[&pad_frames(&clip.theta, r)], skeleton)?
+            .remove(0);
+        let e = judge(tokenizer, evaluator, &c, clip.theta.frames, skeleton)?;
+        reconstruction[0][i] = Some(e);
     }
+    let (retrieval, random) = references(
+        [test, train],
+        &train_real,
+        &texts,
+        &captioned,
+        samples,
+        &mut rng,
+    );
 
-    // The references: per captioned clip, train clips of its subset.
-    let pool = |i: usize| -> Vec<usize> {
-        (0..train.clips.len())
-            .filter(|&j| train.clips[j].subset == test.clips[i].subset && train_real[j].is_some())
-            .collect()
-    };
-    let mut retrieval: Rows = vec![vec![None; n]; samples];
-    let mut random: Rows = vec![vec![None; n]; samples];
-    for &i in &captioned {
-        let mut pool = pool(i);
-        if pool.is_empty() {
-            continue;
-        }
-        for row in &mut random {
-            row[i].clone_from(&train_real[pool[rng.below(pool.len())]]);
-        }
-        let d = |j: &usize| distance(&texts[i][0], train_real[*j].as_deref().unwrap_or(&[]));
-        pool.sort_by(|a, b| d(a).total_cmp(&d(b)).then(a.cmp(b)));
-        for (row, j) in retrieval.iter_mut().zip(pool.iter().cycle()) {
-            row[i].clone_from(&train_real[*j]);
-        }
-    }
-
-    let space = EvaluatorSpace {
+    let mut space = EvaluatorSpace {
         evaluator,
         real,
         texts,
@@ -172,37 +154,13 @@ pub fn generation_metrics(
             .collect()
     };
     let mut generator_subsets = entries(&generated, &space);
-    // Cross-species: each subset's codes decoded on the other subsets' most used skeleton.
-    let targets = most_used_skeletons(train);
-    for (a, members) in test.subsets() {
-        for (b, &target) in &targets {
-            if &a == b {
-                continue;
-            }
-            let skeleton = &train.inputs[target];
-            let mut rows: Rows = vec![vec![None; n]];
-            for &i in members.iter().filter(|&&i| caption[i].is_some()) {
-                let frames = test.clips[i].theta.frames.min(codes[i][0].steps * r);
-                rows[0][i] = Some(judge(
-                    tokenizer,
-                    space.evaluator,
-                    &codes[i][0],
-                    frames,
-                    skeleton,
-                )?);
-            }
-            let members: Vec<usize> = members
-                .iter()
-                .copied()
-                .filter(|&i| caption[i].is_some())
-                .collect();
-            let mut e = entry(&members, &space, &rows, &opts.eval);
-            let hash = &train.skeletons[target].skeleton;
-            let on = format!("decoded on the {b} skeleton {hash} (the most used in train)");
-            e.note = Some(e.note.map_or(on.clone(), |n| format!("{on}; {n}")));
-            generator_subsets.insert(format!("{a} on {b}"), e);
-        }
-    }
+    generator_subsets.extend(cross_species(
+        tokenizer,
+        &mut space,
+        [test, train],
+        &codes,
+        opts,
+    )?);
     let row = |id: &str, variant: &str, subsets| ModelMetrics {
         id: id.to_string(),
         variant: variant.to_string(),
@@ -229,6 +187,79 @@ pub fn generation_metrics(
         motions: captioned.len() * samples,
         seconds,
     })
+}
+
+/// The `retrieval` and `random` rows: per captioned test clip, the `samples` train clips
+/// of its subset nearest to its caption (`texts`) and `samples` random ones (`train_real`:
+/// the train clips' embeddings).
+fn references(
+    [test, train]: [&EvalSet; 2],
+    train_real: &[Option<Vec<f32>>],
+    texts: &[Vec<Vec<f32>>],
+    captioned: &[usize],
+    samples: usize,
+    rng: &mut Rng,
+) -> (Rows, Rows) {
+    let n = test.clips.len();
+    let mut retrieval: Rows = vec![vec![None; n]; samples];
+    let mut random: Rows = vec![vec![None; n]; samples];
+    for &i in captioned {
+        let mut pool: Vec<usize> = (0..train.clips.len())
+            .filter(|&j| train.clips[j].subset == test.clips[i].subset && train_real[j].is_some())
+            .collect();
+        if pool.is_empty() {
+            continue;
+        }
+        for row in &mut random {
+            row[i].clone_from(&train_real[pool[rng.below(pool.len())]]);
+        }
+        let d = |j: &usize| distance(&texts[i][0], train_real[*j].as_deref().unwrap_or(&[]));
+        pool.sort_by(|a, b| d(a).total_cmp(&d(b)).then(a.cmp(b)));
+        for (row, j) in retrieval.iter_mut().zip(pool.iter().cycle()) {
+            row[i].clone_from(&train_real[*j]);
+        }
+    }
+    (retrieval, random)
+}
+
+/// The generated row's `A on B` groups: each test subset A's first generated codes
+/// (`codes`, per clip) decoded on the train skeleton of subset B with the most train clips.
+fn cross_species(
+    tokenizer: &mut Tokenizer,
+    space: &mut EvaluatorSpace,
+    [test, train]: [&EvalSet; 2],
+    codes: &[Vec<Codes>],
+    opts: &GenerationOptions,
+) -> Result<BTreeMap<String, SubsetMetrics>, EvalError> {
+    let r = tokenizer.downsample();
+    let mut out = BTreeMap::new();
+    let targets = most_used_skeletons(train);
+    for (a, members) in test.subsets() {
+        let members: Vec<usize> = members
+            .into_iter()
+            .filter(|&i| !codes[i].is_empty())
+            .collect();
+        for (b, &target) in targets.iter().filter(|(b, _)| **b != a) {
+            let skeleton = &train.inputs[target];
+            let mut rows: Rows = vec![vec![None; test.clips.len()]];
+            for &i in &members {
+                let frames = test.clips[i].theta.frames.min(codes[i][0].steps * r);
+                rows[0][i] = Some(judge(
+                    tokenizer,
+                    space.evaluator,
+                    &codes[i][0],
+                    frames,
+                    skeleton,
+                )?);
+            }
+            let mut e = entry(&members, space, &rows, &opts.eval);
+            let hash = &train.skeletons[target].skeleton;
+            let on = format!("decoded on the {b} skeleton {hash} (the most used in train)");
+            e.note = Some(e.note.map_or(on.clone(), |n| format!("{on}; {n}")));
+            out.insert(format!("{a} on {b}"), e);
+        }
+    }
+    Ok(out)
 }
 
 /// One row's figures on a group: those of [`embedding_entry`] on the first sample, and

@@ -246,14 +246,15 @@ pub struct EvalArgs {
     pub transfer: Option<PathBuf>,
     /// A generator folder: benchmark text to motion instead of tokenizers. Each captioned
     /// clip of the split is generated for one of its captions on its own skeleton and
-    /// length, beside the train clips nearest the caption (`retrieval`), random train
-    /// clips (`random`) and the clip itself (ground truth): FID, R-Precision, matching
-    /// score, diversity, multimodality; and each species' captions decoded on the other
-    /// species' most used train skeleton (`human on quadruped`).
+    /// length, beside the clip through the generator's tokenizer (`reconstruction`), the
+    /// train clips nearest the caption (`retrieval`), random train clips (`random`) and
+    /// the clip itself (ground truth): FID, R-Precision, matching score, diversity,
+    /// multimodality; and each species' captions decoded on the other species' most used
+    /// train skeleton (`human on quadruped`).
     #[arg(long, value_name = "DIR", conflicts_with_all = ["models", "transfer"])]
     pub generate: Option<PathBuf>,
     /// With --generate: motions per caption, 1 to 100 (multimodality needs 2).
-    #[arg(long, default_value_t = 3, value_parser = samples, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = 3, value_parser = samples, allow_hyphen_values = true, requires = "generate")]
     pub samples: usize,
     /// With --generate: the classifier-free guidance, 0 to 20.
     #[arg(long, default_value_t = Sampling::default().guidance, value_parser = super::generate::guidance, allow_hyphen_values = true, requires = "generate")]

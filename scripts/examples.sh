@@ -4,9 +4,10 @@
 # cleaned and an augmented clip back to BVH, describe and convert each raw file (BVH, FBX,
 # GLB), then run the shipped tokenizer: tokenize, decode, transfer a walk onto the dog,
 # reconstruct, generate from a caption and in between two walks, draw pictures (uvu
-# render), and evaluate both shipped tokenizers on the dataset. The name embeddings of the build and the model commands need the Python
-# side's ONNX Runtime and text encoder: scripts/setup-python.sh (idempotent) makes them
-# first, while nothing else runs. Everything goes to out/examples/.
+# render), and evaluate both shipped tokenizers on the dataset. The name embeddings of the
+# build and the model commands need the Python side's ONNX Runtime and text encoder:
+# scripts/setup-python.sh (idempotent) makes them first, while nothing else runs.
+# Everything goes to out/examples/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 

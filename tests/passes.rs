@@ -321,3 +321,98 @@ fn the_labrador_sample_through_every_pass() {
     let err = world_error(&at_raw, &c, c.diameter_raw) / c.diameter_raw;
     assert!(err < pipeline().translation_tolerance, "{err:e}");
 }
+
+/// A file cleaned by the dev pipeline's passes up to `names`, then `canonical_rest` if asked.
+fn cleaned(path: &std::path::Path, canonical: bool) -> Clip {
+    let mut p = LoadedPipeline::load("pipelines/dev.toml".as_ref())
+        .unwrap()
+        .pipeline;
+    p.passes = [
+        "drop_joints",
+        "root_fix",
+        "translation",
+        "bone_length",
+        "names",
+    ]
+    .map(String::from)
+    .to_vec();
+    if canonical {
+        p.passes.push("canonical_rest".into());
+    }
+    let mut c = Clip::from_motion(&bvh::read_file(path).unwrap().motion);
+    clean::run(&mut c, &clean::Context::new(&p)).unwrap();
+    c
+}
+
+/// The share of frames of `src`'s rotations, put on `dst`'s skeleton joint by canonical
+/// name (identity where `dst` has a joint `src` lacks), whose hips-to-head points within
+/// 45 degrees of +Y.
+fn upright_on(src: &Clip, dst: &Clip) -> f64 {
+    let (n, m) = (dst.joints(), src.joints());
+    let find = |c: &Clip, name: &str| c.canonical.iter().position(|x| x == name).unwrap();
+    let mut moved = dst.clone();
+    moved.frames = src.frames;
+    moved.rotations = (0..src.frames)
+        .flat_map(|t| {
+            dst.canonical.iter().map(move |name| {
+                src.canonical
+                    .iter()
+                    .position(|x| x == name)
+                    .map_or(glam::DQuat::IDENTITY, |k| src.rotations[t * m + k])
+            })
+        })
+        .collect();
+    moved.translations = (0..src.frames).flat_map(|_| dst.offsets.clone()).collect();
+    let world = moved.world_positions();
+    let (hips, head) = (find(dst, "Hips"), find(dst, "Head"));
+    let up = (0..src.frames)
+        .filter(|t| {
+            let v = world[t * n + head] - world[t * n + hips];
+            v.angle_between(glam::DVec3::Y).to_degrees() < 45.0
+        })
+        .count();
+    up as f64 / src.frames as f64
+}
+
+#[test]
+fn canonical_rest_gives_bandai_motion_the_cmu_rig_standing() {
+    let Some(data) = common::data_dir() else {
+        return;
+    };
+    let bandai = data.join(
+        "human/bandai/dataset/Bandai-Namco-Research-Motiondataset-1/data/dataset-1_walk_normal_001.bvh",
+    );
+    let cmu = common::sample("cmu_02_01_walk.bvh");
+    // Each rig's own rotations stand it up.
+    for canonical in [false, true] {
+        let b = cleaned(&bandai, canonical);
+        assert_eq!(upright_on(&b, &b), 1.0);
+    }
+    // Bandai's rotations lay the CMU rig down, unless both rest poses are canonical.
+    let raw = upright_on(&cleaned(&bandai, false), &cleaned(&cmu, false));
+    assert!(raw < 0.1, "{raw}");
+    let canonical = upright_on(&cleaned(&bandai, true), &cleaned(&cmu, true));
+    assert!(canonical == 1.0, "{canonical}");
+}
+
+#[test]
+fn canonical_rest_stands_the_opencollar_rig_up_level() {
+    let Some(data) = common::data_dir() else {
+        return;
+    };
+    // Its pelvis-to-thigh bones are longer than its pelvis-to-spine bone: the rest pose is
+    // fitted to all three, not to the longest alone.
+    let path = data
+        .join("human/opencollar/_history/res/anims/poses/alternate_anims_high-heel/naduwide.bvh");
+    let c = cleaned(&path, true);
+    let find = |name: &str| c.canonical.iter().position(|x| x == name).unwrap();
+    let mut rest = vec![glam::DVec3::ZERO; c.joints()];
+    for j in 1..c.joints() {
+        rest[j] = rest[c.parents[j].unwrap()] + c.offsets[j];
+    }
+    let up = rest[find("Head")] - rest[find("Hips")];
+    assert!(up.angle_between(glam::DVec3::Y).to_degrees() < 5.0, "{up}");
+    let (l, r) = (rest[find("LeftThigh")], rest[find("RightThigh")]);
+    assert!((l.y - r.y).abs() < 0.02 * c.diameter(), "{l} {r}");
+    assert!(l.x > 0.0 && r.x < 0.0, "{l} {r}");
+}

@@ -176,6 +176,7 @@ fn passes_lists_and_explains() {
         "translation",
         "bone_length",
         "names",
+        "canonical_rest",
         "scale",
         "resample",
     ] {

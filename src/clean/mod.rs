@@ -7,6 +7,7 @@
 //! scale of `scale`).
 
 mod bone_length;
+mod canonical_rest;
 pub(crate) mod clip;
 pub mod config;
 mod drop_joints;
@@ -90,15 +91,21 @@ pub trait Pass: Sync {
     fn doc(&self) -> &'static str;
     /// Runs the pass on a clip.
     fn run(&self, clip: &mut Clip, cx: &Context) -> Result<PassReport, Rejected>;
+    /// Whether a pipeline that names no passes runs it.
+    fn by_default(&self) -> bool {
+        true
+    }
 }
 
-/// Every pass, in the default order.
-pub static PASSES: [&dyn Pass; 7] = [
+/// Every pass, in the default order (a pipeline without `passes` runs those
+/// [`Pass::by_default`]).
+pub static PASSES: [&dyn Pass; 8] = [
     &drop_joints::DropJoints,
     &root_fix::RootFix,
     &translation::Translation,
     &bone_length::BoneLength,
     &names_pass::Names,
+    &canonical_rest::CanonicalRest,
     &scale::Scale,
     &resample::Resample,
 ];

@@ -148,6 +148,15 @@ pub fn rot6d_to_quat(r6: [f64; 6]) -> DQuat {
     DQuat::from_mat3(&DMat3::from_cols(b1, b2, b1.cross(b2))).normalize()
 }
 
+/// The shortest-arc rotation taking `a` to `b` (HumanML3D's `qbetween`: cross product and
+/// `|a||b| + a.b`, normalized); accurate near the identity, undefined for opposite vectors.
+#[must_use]
+pub fn between(a: DVec3, b: DVec3) -> DQuat {
+    let v = a.cross(b);
+    let w = (a.length_squared() * b.length_squared()).sqrt() + a.dot(b);
+    DQuat::from_xyzw(v.x, v.y, v.z, w).normalize()
+}
+
 /// The rotation angle between two rotations, in degrees, in [0, 180]: the geodesic
 /// distance `arccos((tr(R^T R') - 1) / 2)`, computed stably from quaternions.
 #[must_use]
@@ -163,6 +172,17 @@ mod tests {
 
     fn close(a: DQuat, b: DQuat) -> bool {
         geodesic_deg(a, b) < 1e-9
+    }
+
+    #[test]
+    fn between_turns_a_onto_b_to_full_precision_near_the_identity() {
+        let (a, b) = (
+            DVec3::new(0.3, -1.0, 0.2).normalize(),
+            DVec3::new(-0.5, 0.1, 0.9).normalize(),
+        );
+        assert!((between(a, b) * a - b).length() < 1e-12);
+        let c = (a + DVec3::new(1e-7, 0.0, 0.0)).normalize();
+        assert!((between(a, c) * a - c).length() < 1e-15);
     }
 
     #[test]

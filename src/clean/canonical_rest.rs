@@ -114,8 +114,7 @@ fn direction(name: &str, quadruped: bool) -> Option<DVec3> {
     Some(DVec3::new(side * x, y, z).normalize())
 }
 
-/// A bone from a joint to a joint or End Site below it: its vector in the rest pose and,
-/// where it is asked for, the vector to fit.
+/// A bone from a joint to a joint or End Site below it.
 #[derive(Clone, Copy)]
 struct Link {
     /// The joint, or `joints + e` for End Site `e`.
@@ -192,14 +191,13 @@ fn orient(parent: DQuat, pairs: &[(DVec3, DVec3, bool)]) -> DQuat {
     (DQuat::from_axis_angle(axis, sin.atan2(cos)) * q).normalize()
 }
 
-/// The smallest rotation taking unit vector `a` onto unit vector `b` (accurate near the
-/// identity, where glam's `from_rotation_arc` loses half the digits).
+/// The smallest rotation taking unit vector `a` onto unit vector `b`.
 fn swing(a: DVec3, b: DVec3) -> DQuat {
     if a.dot(b) < -1.0 + 1e-6 {
-        return DQuat::from_rotation_arc(a, b);
+        DQuat::from_rotation_arc(a, b)
+    } else {
+        crate::rotation::between(a, b)
     }
-    let v = a.cross(b);
-    DQuat::from_xyzw(v.x, v.y, v.z, 1.0 + a.dot(b)).normalize()
 }
 
 /// The world rotation of each joint in the canonical pose: each turned to fit its named

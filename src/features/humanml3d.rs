@@ -26,6 +26,8 @@
 
 use glam::{DQuat, DVec3};
 
+use crate::rotation::between;
+
 /// Joints: the SMPL body in SMPL order (pelvis first), as HumanML3D keeps them.
 pub const JOINTS: usize = 22;
 /// Values per frame: 4 + 21 * 3 + 21 * 6 + 22 * 3 + 4.
@@ -119,13 +121,6 @@ fn parent(j: usize) -> usize {
 
 fn raw_offset(j: usize) -> DVec3 {
     DVec3::from_array(RAW_OFFSETS[j])
-}
-
-/// The rotation taking `a` to `b` (the notebook's `qbetween`: the shortest arc, normalized).
-fn between(a: DVec3, b: DVec3) -> DQuat {
-    let v = a.cross(b);
-    let w = (a.length_squared() * b.length_squared()).sqrt() + a.dot(b);
-    DQuat::from_xyzw(v.x, v.y, v.z, w).normalize()
 }
 
 /// scipy's `gaussian_filter1d(x, sigma, mode="nearest")` (truncate 4) along time.
@@ -411,15 +406,6 @@ mod tests {
                 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19
             ]
         );
-    }
-
-    #[test]
-    fn between_turns_a_onto_b() {
-        let (a, b) = (
-            DVec3::new(0.3, -1.0, 0.2).normalize(),
-            DVec3::new(-0.5, 0.1, 0.9).normalize(),
-        );
-        assert!((between(a, b) * a - b).length() < 1e-12);
     }
 
     #[test]

@@ -128,12 +128,7 @@ struct Link {
 fn links(clip: &Clip) -> Vec<Vec<Link>> {
     let n = clip.joints();
     let tiny = 1e-9 * clip.diameter().max(1e-12);
-    let mut below: Vec<Vec<usize>> = vec![Vec::new(); n];
-    for j in 1..n {
-        if let Some(p) = clip.parents[j] {
-            below[p].push(j);
-        }
-    }
+    let mut below = clip.children();
     for (e, site) in clip.end_sites.iter().enumerate() {
         below[site.parent].push(n + e);
     }

@@ -887,3 +887,44 @@ fn raw_skeleton_writes_every_joint_of_the_file_where_the_cleaned_ones_are() {
         }
     }
 }
+
+/// The share of frames of a BVH file whose Hips-to-Head vector is within 45 degrees of +Y.
+fn upright(path: &Path) -> f64 {
+    let m = uvu::ingest::bvh::read_file(path).unwrap().motion;
+    let find = |name: &str| m.skeleton.names.iter().position(|n| n == name).unwrap();
+    let (hips, head, n) = (find("Hips"), find("Head"), m.skeleton.len());
+    let (_, world) = m.world();
+    let up = (0..m.frames)
+        .filter(|t| {
+            let v = world[t * n + head] - world[t * n + hips];
+            v.angle_between(glam::DVec3::Y).to_degrees() < 45.0
+        })
+        .count();
+    up as f64 / m.frames as f64
+}
+
+#[test]
+fn transfer_stands_bandai_motion_up_on_the_cmu_rig() {
+    let Some(data) = common::data_dir() else {
+        return;
+    };
+    // Test-split clips of a rig whose rest pose is no pose (each bone along its own X
+    // axis): before `canonical_rest` their rotations laid the CMU rig down in every frame.
+    let dir = tempfile::tempdir().unwrap();
+    let bandai = data.join("human/bandai/dataset/Bandai-Namco-Research-Motiondataset-2/data");
+    for clip in [
+        "walk_normal_001",
+        "run_active_001",
+        "wave-both-hands_normal_001",
+    ] {
+        let input = bandai.join(format!("dataset-2_{clip}.bvh"));
+        assert!(upright(&input) > 0.99, "{clip} as captured");
+        let out = dir.path().join(format!("{clip}_on_cmu.bvh"));
+        uvu(&["transfer", s(&input), "--to", &sample(WALK), "-o", s(&out)]);
+        let share = upright(&out);
+        assert!(
+            share > 0.9,
+            "{clip} on the CMU rig: upright in {share} of the frames"
+        );
+    }
+}

@@ -33,10 +33,6 @@ impl Pass for CanonicalRest {
          is, reported."
     }
 
-    fn by_default(&self) -> bool {
-        false
-    }
-
     fn run(&self, clip: &mut Clip, _: &Context) -> Result<PassReport, super::Rejected> {
         let quadruped = clip.canonical.iter().any(|n| n.starts_with("Tail"));
         let targets: Vec<Option<DVec3>> = clip
@@ -65,6 +61,14 @@ impl Pass for CanonicalRest {
         }
         let rest = rest_frames(clip, &targets);
         resolve(clip, &rest);
+        clip.rest_turns = if clip.rest_turns.is_empty() {
+            rest
+        } else {
+            rest.iter()
+                .zip(&clip.rest_turns)
+                .map(|(r, t)| *r * *t)
+                .collect()
+        };
         Ok(PassReport::changed(format!(
             "rest pose: the {} pose ({named} named bones)",
             if quadruped { "quadruped" } else { "biped" }
@@ -374,6 +378,22 @@ mod tests {
         assert!(dir("LeftShin").distance(-DVec3::Y) < 1e-9);
         assert!(dir("RightForearm").distance(-DVec3::X) < 1e-9);
         assert!(dir("Head").distance(DVec3::Y) < 1e-9);
+        // Put back on the file's own rest pose, every joint is where it was, twice turned too.
+        let raw = original.on_raw_skeleton(&original);
+        assert!(
+            farthest(
+                &clip.on_raw_skeleton(&original).world_positions(),
+                &raw.world_positions()
+            ) < 1e-9 * scale
+        );
+        let mut twice = clip.clone();
+        run(&mut twice);
+        assert!(
+            farthest(
+                &twice.on_raw_skeleton(&original).world_positions(),
+                &raw.world_positions()
+            ) < 1e-9 * scale
+        );
     }
 
     #[test]

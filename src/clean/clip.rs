@@ -39,6 +39,9 @@ pub struct Clip {
     pub diameter_raw: f64,
     /// The passes applied, in order.
     pub passes: Vec<String>,
+    /// Each joint's world rotation from the file's rest pose to this clip's (set by
+    /// `canonical_rest`; empty where the rest pose is the file's).
+    pub rest_turns: Vec<DQuat>,
 }
 
 impl Clip {
@@ -65,6 +68,7 @@ impl Clip {
             raw_step: 1.0,
             diameter_raw: 1.0,
             passes: Vec::new(),
+            rest_turns: Vec::new(),
         }
     }
 
@@ -177,6 +181,7 @@ impl Clip {
         retain_joints(&mut self.offsets, keep);
         retain_joints(&mut self.orders, keep);
         retain_joints(&mut self.moving, keep);
+        retain_joints(&mut self.rest_turns, keep);
         self.unmapped = self
             .unmapped
             .iter()
@@ -257,7 +262,8 @@ impl Clip {
 
     /// This clip's motion on `raw`'s skeleton: the file's joints before cleaning, in the
     /// same units (this clip [`Clip::in_raw_units`], `raw` as read). Each raw joint the
-    /// cleaning kept (found by raw name) takes this clip's world rotation; the others (a
+    /// cleaning kept (found by raw name) takes this clip's world rotation (turned back to
+    /// the file's rest pose by [`Clip::rest_turns`]); the others (a
     /// dropped helper, a folded dummy root) keep their rotation of `raw`'s first frame
     /// relative to their parent. The raw root is placed so that the first kept joint is
     /// where this clip has it, so every kept joint keeps its world position when the raw
@@ -280,7 +286,9 @@ impl Clip {
         for t in 0..self.frames {
             for r in 0..m {
                 let parent = raw.parents[r].map_or(DQuat::IDENTITY, |p| global[p]);
-                global[r] = kept[r].map_or(parent * raw.rotations[r], |c| world[t * n + c]);
+                global[r] = kept[r].map_or(parent * raw.rotations[r], |c| {
+                    world[t * n + c] * self.rest_turns.get(c).copied().unwrap_or_default()
+                });
                 rotations.push(parent.inverse() * global[r]);
                 if let Some(p) = raw.parents[r] {
                     from_root[r] = from_root[p] + global[p] * raw.offsets[r];
@@ -304,6 +312,7 @@ impl Clip {
             raw_step: 1.0,
             diameter_raw: 1.0,
             passes: Vec::new(),
+            rest_turns: Vec::new(),
             ..raw.clone()
         }
     }
@@ -330,6 +339,7 @@ impl Clip {
             raw_step: self.raw_step,
             diameter_raw: self.diameter_raw,
             passes: self.passes.clone(),
+            rest_turns: self.rest_turns.clone(),
         }
     }
 }

@@ -178,7 +178,6 @@ impl Default for Label {
 fn default_passes() -> Vec<String> {
     crate::clean::PASSES
         .iter()
-        .filter(|p| p.by_default())
         .map(|p| p.name().to_string())
         .collect()
 }

@@ -91,14 +91,9 @@ pub trait Pass: Sync {
     fn doc(&self) -> &'static str;
     /// Runs the pass on a clip.
     fn run(&self, clip: &mut Clip, cx: &Context) -> Result<PassReport, Rejected>;
-    /// Whether a pipeline that names no passes runs it.
-    fn by_default(&self) -> bool {
-        true
-    }
 }
 
-/// Every pass, in the default order (a pipeline without `passes` runs those
-/// [`Pass::by_default`]).
+/// Every pass, in the default order (a pipeline without `passes` runs them all).
 pub static PASSES: [&dyn Pass; 8] = [
     &drop_joints::DropJoints,
     &root_fix::RootFix,

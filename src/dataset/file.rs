@@ -156,7 +156,7 @@ pub fn add_windows(clip: &Clip, meta: &ClipMeta, pipeline: &Pipeline, result: &m
     };
     let mut skeleton = skeleton_row(clip, subset, species);
     let corpus = label.corpus.as_deref();
-    skeleton.held_out = held_out(corpus, &skeleton.skeleton, pipeline).map(str::to_string);
+    skeleton.held_out = held_out(corpus, &proportions(clip), pipeline).map(str::to_string);
     let split = if skeleton.held_out.is_some() {
         "test"
     } else {
@@ -281,6 +281,21 @@ pub fn skeleton_row(clip: &Clip, subset: &str, species: &str) -> SkeletonRow {
     }
 }
 
+/// What a skeleton is whatever its rest pose: a hash of its canonical names, parents and
+/// bone lengths rounded to 1e-4 (16 hex chars of a sha256). The held-out skeletons are
+/// chosen by it, so a pass that turns the rest pose (`canonical_rest`) keeps the split.
+#[must_use]
+pub fn proportions(clip: &Clip) -> String {
+    let mut h = Sha256::new();
+    for (j, name) in clip.canonical.iter().enumerate() {
+        h.update(name.as_bytes());
+        h.update([0]);
+        h.update(clip.parents[j].map_or(-1, |p| p as i64).to_le_bytes());
+        h.update(((clip.offsets[j].length() * 1e4).round() as i64).to_le_bytes());
+    }
+    hex(&h.finalize()[..8])
+}
+
 /// The subset (and species, where it follows) of a cleaned skeleton that no label names,
 /// from its canonical joint names and rest pose: a `Head` (or a `Neck`), `LeftFoot` and
 /// `RightFoot` (and a `Hips` or the root) are needed; with a joint named `Tail...`, or with
@@ -315,7 +330,7 @@ pub fn infer_subset(
 }
 
 /// Why a skeleton's clips are held out (all in test), if they are: its `corpus` is one of
-/// the split's `holdout_sources`, or its `skeleton` hash (seeded) falls in the
+/// the split's `holdout_sources`, or its [`proportions`] (seeded) fall in the
 /// `holdout_skeletons` share.
 #[must_use]
 pub fn held_out(corpus: Option<&str>, skeleton: &str, pipeline: &Pipeline) -> Option<&'static str> {
@@ -377,6 +392,26 @@ mod tests {
         let test = splits.iter().filter(|s| *s == "test").count();
         assert!((240..360).contains(&test), "{test} of 2000 in test");
         assert_eq!(split_of("dir/file7.bvh", "human", "human", &p), splits[7]);
+    }
+
+    #[test]
+    fn proportions_do_not_change_with_the_rest_pose() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/samples/cmu_02_01_walk.bvh");
+        let motion = ingest::bvh::read_file(path.as_ref()).unwrap().motion;
+        let mut p = LoadedPipeline::builtin().pipeline;
+        let cleaned = |p: &Pipeline| {
+            let mut clip = Clip::from_motion(&motion);
+            clean::run(&mut clip, &clean::Context::new(p)).unwrap();
+            clip
+        };
+        let canonical = cleaned(&p);
+        p.passes.retain(|name| name != "canonical_rest");
+        let own = cleaned(&p);
+        assert_ne!(canonical.offsets, own.offsets);
+        assert_eq!(proportions(&canonical), proportions(&own));
+        let mut longer = own.clone();
+        longer.offsets[3] *= 1.1;
+        assert_ne!(proportions(&longer), proportions(&own));
     }
 
     #[test]

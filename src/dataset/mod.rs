@@ -360,6 +360,7 @@ pub fn clip_of(row: &MotionRow, s: &SkeletonRow) -> Clip {
         raw_step: 1.0,
         diameter_raw: row.diameter_raw,
         passes: row.passes.clone(),
+        rest_turns: Vec::new(),
     };
     Clip {
         raw_start_frame: row.raw_start_frame as usize,

@@ -130,7 +130,11 @@ def main() -> None:
                 )
                 m = uvu.read(out)
                 assert m.frames == a.frames + b.frames, (method, a_id, b_id)
-                rows[method].append(measure(m, a.frames, pa - pa[:, :1], species))
+                # The joints the output kept (cleaning a cleaned file can fold a
+                # zero-length joint whose rotation canonical_rest made constant).
+                keep = [a.names.index(name) for name in m.names]
+                first = (pa - pa[:, :1])[:, keep]
+                rows[method].append(measure(m, a.frames, first, species))
         print(
             f"\n{species}: {n} pairs of dev test clips (seed {args.seed}; "
             f"{other_skeleton} with the second on another skeleton)"

@@ -892,15 +892,8 @@ fn raw_skeleton_writes_every_joint_of_the_file_where_the_cleaned_ones_are() {
 fn upright(path: &Path) -> f64 {
     let m = uvu::ingest::bvh::read_file(path).unwrap().motion;
     let find = |name: &str| m.skeleton.names.iter().position(|n| n == name).unwrap();
-    let (hips, head, n) = (find("Hips"), find("Head"), m.skeleton.len());
     let (_, world) = m.world();
-    let up = (0..m.frames)
-        .filter(|t| {
-            let v = world[t * n + head] - world[t * n + hips];
-            v.angle_between(glam::DVec3::Y).to_degrees() < 45.0
-        })
-        .count();
-    up as f64 / m.frames as f64
+    common::upright_share(&world, m.skeleton.len(), find("Hips"), find("Head"))
 }
 
 #[test]

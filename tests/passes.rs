@@ -363,15 +363,8 @@ fn upright_on(src: &Clip, dst: &Clip) -> f64 {
         })
         .collect();
     moved.translations = (0..src.frames).flat_map(|_| dst.offsets.clone()).collect();
-    let world = moved.world_positions();
     let (hips, head) = (find(dst, "Hips"), find(dst, "Head"));
-    let up = (0..src.frames)
-        .filter(|t| {
-            let v = world[t * n + head] - world[t * n + hips];
-            v.angle_between(glam::DVec3::Y).to_degrees() < 45.0
-        })
-        .count();
-    up as f64 / src.frames as f64
+    common::upright_share(&moved.world_positions(), n, hips, head)
 }
 
 #[test]

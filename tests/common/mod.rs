@@ -119,3 +119,16 @@ pub fn uvu_fails(args: &[&str]) -> String {
     assert!(!out.status.success(), "uvu {args:?} succeeded");
     String::from_utf8_lossy(&out.stderr).into_owned()
 }
+
+/// The share of frames (of frame-major world positions of `n` joints) whose `hips`-to-`head`
+/// vector points within 45 degrees of +Y: how much of a motion stands upright.
+pub fn upright_share(world: &[glam::DVec3], n: usize, hips: usize, head: usize) -> f64 {
+    let frames = world.len() / n;
+    let up = (0..frames)
+        .filter(|t| {
+            let v = world[t * n + head] - world[t * n + hips];
+            v.angle_between(glam::DVec3::Y).to_degrees() < 45.0
+        })
+        .count();
+    up as f64 / frames as f64
+}

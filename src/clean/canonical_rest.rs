@@ -378,7 +378,8 @@ mod tests {
         assert!(dir("LeftShin").distance(-DVec3::Y) < 1e-9);
         assert!(dir("RightForearm").distance(-DVec3::X) < 1e-9);
         assert!(dir("Head").distance(DVec3::Y) < 1e-9);
-        // Put back on the file's own rest pose, every joint is where it was, twice turned too.
+        // Put back on the file's own rest pose every joint is where it was, also after a
+        // second run of the pass.
         let raw = original.on_raw_skeleton(&original);
         assert!(
             farthest(

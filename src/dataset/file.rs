@@ -330,14 +330,14 @@ pub fn infer_subset(
 }
 
 /// Why a skeleton's clips are held out (all in test), if they are: its `corpus` is one of
-/// the split's `holdout_sources`, or its [`proportions`] (seeded) fall in the
+/// the split's `holdout_sources`, or its `key` (its [`proportions`]; seeded) falls in the
 /// `holdout_skeletons` share.
 #[must_use]
-pub fn held_out(corpus: Option<&str>, skeleton: &str, pipeline: &Pipeline) -> Option<&'static str> {
+pub fn held_out(corpus: Option<&str>, key: &str, pipeline: &Pipeline) -> Option<&'static str> {
     let s = &pipeline.split;
     if corpus.is_some_and(|c| s.holdout_sources.iter().any(|h| h == c)) {
         Some("corpus")
-    } else if unit(s.seed, &format!("skeleton:{skeleton}")) < s.holdout_skeletons {
+    } else if unit(s.seed, &format!("skeleton:{key}")) < s.holdout_skeletons {
         Some("skeleton")
     } else {
         None

@@ -243,16 +243,43 @@ pub fn inbetween(
         )));
     }
     let codes = sample(generator, &fixed, s)?;
-    let all = decode_codes(tokenizer, &codes, codes.steps * r, target)?;
+    let mut all = decode_codes(tokenizer, &codes, codes.steps * r, target)?;
+    // The middle's decoded steps are all generated motion: dropping their surplus frames
+    // would cut it short before the end's first frame, so they are resampled to `frames`.
+    let at = a.codes.len() * r;
+    retime(&mut all, at..at + middle * r, frames);
     let parts = [
-        (a.frames, a.codes.len()),
-        (frames, middle),
-        (b.frames, b.codes.len()),
+        (a.frames, a.codes.len() * r),
+        (frames, frames),
+        (b.frames, b.codes.len() * r),
     ];
-    Ok(keep_parts(
-        &all,
-        &parts.map(|(kept, steps)| (kept, steps * r)),
-    ))
+    Ok(keep_parts(&all, &parts))
+}
+
+/// Frames `range` of `theta` replaced by `frames` frames over the same span (linear in time;
+/// the root's displacements scaled so its path is kept).
+fn retime(theta: &mut Theta, range: std::ops::Range<usize>, frames: usize) {
+    let row = theta.joints * crate::features::FEATURES_PER_JOINT;
+    let from = range.len();
+    let source = &theta.values[range.start * row..range.end * row];
+    let step = if frames > 1 {
+        (from - 1) as f64 / (frames - 1) as f64
+    } else {
+        0.0
+    };
+    let mut out = Vec::with_capacity(frames * row);
+    for i in 0..frames {
+        let x = i as f64 * step;
+        let lo = (x.floor() as usize).min(from - 1);
+        let (hi, w) = ((lo + 1).min(from - 1), (x - lo as f64) as f32);
+        let at = out.len();
+        out.extend((0..row).map(|c| source[lo * row + c] * (1.0 - w) + source[hi * row + c] * w));
+        for d in &mut out[at..at + 3] {
+            *d *= from as f32 / frames as f32;
+        }
+    }
+    theta.values.splice(range.start * row..range.end * row, out);
+    theta.frames = theta.frames - from + frames;
 }
 
 /// `codes` decoded by the tokenizer on `target`, `frames` kept, from the target's root.
@@ -276,6 +303,32 @@ fn decode_codes(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn retime_keeps_the_ends_and_the_root_path() {
+        let row = 2 * crate::features::FEATURES_PER_JOINT;
+        let mut theta = Theta {
+            frames: 10,
+            joints: 2,
+            values: (0..10 * row)
+                .map(|i| (i / row) as f32 + 0.01 * (i % row) as f32)
+                .collect(),
+            start_position: glam::DVec3::ZERO,
+        };
+        let before = theta.clone();
+        retime(&mut theta, 2..10, 6);
+        assert_eq!(theta.frames, 8);
+        assert_eq!(theta.values.len(), 8 * row);
+        assert_eq!(theta.values[..2 * row], before.values[..2 * row]);
+        // The span's first and last frames stay (the root's displacement scaled by 8 / 6).
+        let (first, last) = (&theta.values[2 * row..3 * row], &theta.values[7 * row..]);
+        assert_eq!(first[3..], before.values[2 * row + 3..3 * row]);
+        assert_eq!(last[3..], before.values[9 * row + 3..]);
+        let path = |t: &Theta, frames: std::ops::Range<usize>| -> f32 {
+            frames.map(|f| t.values[f * row]).sum()
+        };
+        assert!((path(&theta, 2..8) - path(&before, 2..10)).abs() < 1e-3);
+    }
 
     /// Logits that favour code `t % K` with the caption and `K - 1 - t % K` without, and
     /// count the runs of each.

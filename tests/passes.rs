@@ -409,3 +409,35 @@ fn canonical_rest_stands_the_opencollar_rig_up_level() {
     assert!((l.y - r.y).abs() < 0.02 * c.diameter(), "{l} {r}");
     assert!(l.x > 0.0 && r.x < 0.0, "{l} {r}");
 }
+
+/// The share of frames x joints whose local rotation turns more than 30 degrees from the
+/// frame before.
+fn jumps(c: &Clip) -> f64 {
+    let n = c.joints();
+    let turned = (n..c.rotations.len())
+        .filter(|&i| uvu::rotation::geodesic_deg(c.rotations[i - n], c.rotations[i]) > 30.0)
+        .count();
+    turned as f64 / c.rotations.len().saturating_sub(n).max(1) as f64
+}
+
+#[test]
+fn canonical_rest_does_not_make_rotations_jump() {
+    let Some(data) = common::data_dir() else {
+        return;
+    };
+    // MANN's dog: its spine starts at a zero-length child of the hips, its tail at the hips
+    // (a hips fitted to both pointed the tail forward); OpenCollar: helper spine bones fold
+    // back on the bone before them. Either turned a joint near a half turn, where the
+    // smallest turn flips axis from frame to frame.
+    let files = [
+        "nonhuman/mann_dog/MotionCapture/D1_001_KAN01_001.bvh",
+        "nonhuman/mann_dog/MotionCapture/D1_007_KAN01_001.bvh",
+        "human/opencollar/res/anims/poses/Kneel 1.bvh",
+        "human/opencollar/res/anims/poses/Display.bvh",
+    ];
+    for file in files {
+        let path = data.join(file);
+        let (raw, canonical) = (jumps(&cleaned(&path, false)), jumps(&cleaned(&path, true)));
+        assert!(canonical <= raw * 1.1 + 1e-4, "{file}: {canonical} > {raw}");
+    }
+}

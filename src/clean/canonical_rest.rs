@@ -11,18 +11,22 @@ impl Pass for CanonicalRest {
     }
 
     fn doc(&self) -> &'static str {
-        "Canonical rest pose (not run by default: name it in a pipeline's `passes`, after \
-         `names`, whose canonical names it reads): the rest pose becomes one pose for the \
-         body plan, Y up, facing +Z, left +X: a T-pose for a biped; for a skeleton with a \
-         `Tail` joint, a dog standing (spine and head forward, legs down, tail back). Each \
-         joint is turned to fit its named bones' directions in that pose (least squares; a \
-         chain's bone exactly), lengths kept; unnamed joints turn with their parent. The \
-         local rotations are then solved again from the world positions: a joint with two \
-         or more children is turned to fit them (exactly: they are rigid), a joint with one \
-         child by the smallest turn from its parent that reaches the child, its twist about \
-         that bone taken from the joints beyond zero-length children where there are some \
-         (the CMU hips), else none. Every joint's world position is unchanged; a twist \
-         about a bone that moves no joint is not kept.\n\
+        "Canonical rest pose (after `names`, whose canonical names it reads; last by \
+         default, after `resample`, so that it solves only the frames kept): the rest pose \
+         becomes one pose for the body plan, Y up, facing +Z, left +X: a T-pose for a biped; \
+         for a skeleton with a `Tail` joint, a dog standing (spine and head forward, legs \
+         down, tail back). Each joint is turned to fit its named bones' directions in that \
+         pose (least squares over its bones to its children, or through zero-length \
+         children where it has fewer than two; a chain's bone exactly), lengths kept; \
+         unnamed joints turn with their parent, and so does a bone that folds back on the \
+         bone before it (by more than 150 degrees in the rest pose and in the median frame, \
+         as OpenCollar's helper spine bones). The local rotations are then solved again \
+         from the world positions: a joint with two or more children is turned to fit them \
+         (exactly: they are rigid), a joint with one child by the smallest turn from its \
+         parent that reaches the child, its twist about that bone taken from the joints \
+         beyond zero-length children where there are some (the CMU hips), else none. Every \
+         joint's world position is unchanged; a twist about a bone that moves no joint is \
+         not kept.\n\
          Why: Theta holds rotations from each rig's own rest pose and joint frames. The \
          Bandai Namco rig's rest pose is not a pose (each bone along its own X axis), so \
          one pose has other rotations there than on the CMU rig: Bandai's standing \
@@ -35,7 +39,7 @@ impl Pass for CanonicalRest {
 
     fn run(&self, clip: &mut Clip, _: &Context) -> Result<PassReport, super::Rejected> {
         let quadruped = clip.canonical.iter().any(|n| n.starts_with("Tail"));
-        let targets: Vec<Option<DVec3>> = clip
+        let mut targets: Vec<Option<DVec3>> = clip
             .canonical
             .iter()
             .map(|n| direction(n, quadruped))
@@ -59,8 +63,14 @@ impl Pass for CanonicalRest {
                 notes: vec!["a joint translates or comes before its parent: left as it is".into()],
             });
         }
+        let (world_rotations, world) = crate::kinematics::forward_kinematics(
+            &clip.parents,
+            &clip.rotations,
+            &clip.translations,
+        );
+        let folded = unfold(clip, &world, &mut targets);
         let rest = rest_frames(clip, &targets);
-        resolve(clip, &rest);
+        resolve(clip, &rest, &world_rotations, &world);
         clip.rest_turns = if clip.rest_turns.is_empty() {
             rest
         } else {
@@ -69,10 +79,20 @@ impl Pass for CanonicalRest {
                 .map(|(r, t)| *r * *t)
                 .collect()
         };
-        Ok(PassReport::changed(format!(
+        let mut notes = vec![format!(
             "rest pose: the {} pose ({named} named bones)",
             if quadruped { "quadruped" } else { "biped" }
-        )))
+        )];
+        if !folded.is_empty() {
+            notes.push(format!(
+                "folded bones turn with their parent: {}",
+                folded.join(", ")
+            ));
+        }
+        Ok(PassReport {
+            changed: true,
+            notes,
+        })
     }
 }
 
@@ -116,6 +136,51 @@ fn direction(name: &str, quadruped: bool) -> Option<DVec3> {
         _ => return None,
     };
     Some(DVec3::new(side * x, y, z).normalize())
+}
+
+/// Drops the target of each bone that folds back on the bone before it, by more than 150
+/// degrees in the rest pose and in the median frame (helper bones such as OpenCollar's
+/// `mSpine2`, which returns to the hip), and returns their joints' names. Turned to its
+/// table direction such a bone's joint would sit near a half turn, where the smallest turn
+/// flips its axis from one frame to the next; without a target it turns with its parent.
+fn unfold(clip: &Clip, world: &[DVec3], targets: &mut [Option<DVec3>]) -> Vec<String> {
+    let n = clip.joints();
+    let tiny = 1e-9 * clip.diameter().max(1e-12);
+    let cos_fold = 150f64.to_radians().cos();
+    let mut folded = Vec::new();
+    for c in 1..n {
+        let Some(j) = clip.parents[c] else { continue };
+        // The bone before: the one ending at the nearest joint above `c` away from its parent.
+        let mut k = j;
+        while clip.offsets[k].length() <= tiny {
+            match clip.parents[k] {
+                Some(p) => k = p,
+                None => break,
+            }
+        }
+        let Some(p) = clip.parents[k] else { continue };
+        if targets[c].is_none() || clip.offsets[c].length() <= tiny {
+            continue;
+        }
+        let rest = clip.offsets[c].normalize().dot(clip.offsets[k].normalize());
+        if rest > cos_fold {
+            continue;
+        }
+        let mut cos: Vec<f64> = (0..clip.frames)
+            .map(|t| {
+                let at = |i: usize| world[t * n + i];
+                (at(c) - at(j))
+                    .normalize_or_zero()
+                    .dot((at(k) - at(p)).normalize_or_zero())
+            })
+            .collect();
+        cos.sort_by(f64::total_cmp);
+        if cos.get(cos.len() / 2).is_some_and(|&m| m <= cos_fold) {
+            targets[c] = None;
+            folded.push(clip.names[c].clone());
+        }
+    }
+    folded
 }
 
 /// A bone from a joint to a joint or End Site below it.
@@ -210,15 +275,17 @@ fn rest_frames(clip: &Clip, targets: &[Option<DVec3>]) -> Vec<DQuat> {
         let pairs: Vec<_> = links[j]
             .iter()
             .filter_map(|l| {
-                let (offset, target) = if l.to < n {
-                    (clip.offsets[l.to], targets[l.to])
-                } else {
-                    let site = clip.end_sites[l.to - n];
-                    (site.offset, targets[site.parent])
-                };
-                target.map(|t| (offset, t, l.direct))
+                let named = l.to.checked_sub(n).map_or(l.to, |e| clip.end_sites[e].parent);
+                targets[named].map(|t| (bone(clip, l.to), t, l.direct))
             })
             .collect();
+        // Links through a zero-length child turn with that child: fit them only where
+        // fewer than two direct ones set the frame (as `orient` does in motion).
+        let pairs: Vec<_> = if pairs.iter().filter(|p| p.2).count() >= 2 {
+            pairs.into_iter().filter(|p| p.2).collect()
+        } else {
+            pairs
+        };
         frames[j] = fit(orient(parent, &pairs), &pairs);
     }
     frames
@@ -228,12 +295,7 @@ fn rest_frames(clip: &Clip, targets: &[Option<DVec3>]) -> Vec<DQuat> {
 /// (least squares, Horn's quaternion method by power iteration from `start`), where the
 /// first vectors span a plane; else `start`.
 fn fit(start: DQuat, pairs: &[(DVec3, DVec3, bool)]) -> DQuat {
-    let spread = pairs.iter().enumerate().any(|(i, (a, ..))| {
-        pairs[i + 1..]
-            .iter()
-            .any(|(b, ..)| a.normalize().cross(b.normalize()).length() > 0.1)
-    });
-    if !spread {
+    if !spread(&pairs.iter().map(|p| p.0).collect::<Vec<_>>()) {
         return start;
     }
     let mut m = [[0.0f64; 3]; 3];
@@ -265,12 +327,27 @@ fn fit(start: DQuat, pairs: &[(DVec3, DVec3, bool)]) -> DQuat {
     DQuat::from_xyzw(q[1], q[2], q[3], q[0]).normalize()
 }
 
+/// The offset of link target `to` (a joint, or `joints + e` for End Site `e`).
+fn bone(clip: &Clip, to: usize) -> DVec3 {
+    match to.checked_sub(clip.joints()) {
+        None => clip.offsets[to],
+        Some(e) => clip.end_sites[e].offset,
+    }
+}
+
+/// Whether the vectors span a plane (two of them at least about 6 degrees apart).
+fn spread(vectors: &[DVec3]) -> bool {
+    vectors.iter().enumerate().any(|(i, a)| {
+        vectors[i + 1..]
+            .iter()
+            .any(|b| a.normalize().cross(b.normalize()).length() > 0.1)
+    })
+}
+
 /// Poses the rest pose by `rest` (each joint's world rotation) and solves every frame's
-/// local rotations again from its world positions.
-fn resolve(clip: &mut Clip, rest: &[DQuat]) {
+/// local rotations again from its world rotations and positions (before the pass).
+fn resolve(clip: &mut Clip, rest: &[DQuat], world_rotations: &[DQuat], world: &[DVec3]) {
     let n = clip.joints();
-    let (world_rotations, world) =
-        crate::kinematics::forward_kinematics(&clip.parents, &clip.rotations, &clip.translations);
     let links = links(clip);
     for j in 1..n {
         clip.offsets[j] = rest[clip.parents[j].unwrap_or(0)] * clip.offsets[j];
@@ -279,6 +356,18 @@ fn resolve(clip: &mut Clip, rest: &[DQuat]) {
     for e in &mut clip.end_sites {
         e.offset = rest[e.parent] * e.offset;
     }
+    // A joint whose bones all go to its children and span a plane carries them rigidly:
+    // its frame is its world rotation taken back by its rest turn (what `orient` finds).
+    let rigid: Vec<Option<DQuat>> = (0..n)
+        .map(|j| {
+            let bones: Vec<DVec3> = links[j]
+                .iter()
+                .filter(|l| l.direct)
+                .map(|l| bone(clip, l.to))
+                .collect();
+            (bones.len() == links[j].len() && spread(&bones)).then(|| rest[j].inverse())
+        })
+        .collect();
     let mut frame = vec![DQuat::IDENTITY; n];
     let mut pairs = Vec::new();
     for t in 0..clip.frames {
@@ -291,17 +380,18 @@ fn resolve(clip: &mut Clip, rest: &[DQuat]) {
             }
         };
         for j in 0..n {
-            pairs.clear();
-            pairs.extend(links[j].iter().map(|l| {
-                let offset = if l.to < n {
-                    clip.offsets[l.to]
-                } else {
-                    clip.end_sites[l.to - n].offset
-                };
-                (offset, at(l.to) - at(j), l.direct)
-            }));
             let parent = clip.parents[j].map_or(DQuat::IDENTITY, |p| frame[p]);
-            frame[j] = orient(parent, &pairs);
+            frame[j] = if let Some(back) = rigid[j] {
+                world_rotations[t * n + j] * back
+            } else {
+                pairs.clear();
+                pairs.extend(
+                    links[j]
+                        .iter()
+                        .map(|l| (bone(clip, l.to), at(l.to) - at(j), l.direct)),
+                );
+                orient(parent, &pairs)
+            };
             clip.rotations[t * n + j] = (parent.inverse() * frame[j]).normalize();
             if j > 0 {
                 clip.translations[t * n + j] = clip.offsets[j];
@@ -434,6 +524,43 @@ mod tests {
         let pairs: Vec<_> = a.iter().map(|&v| (v, r * v * 3.0, true)).collect();
         let got = fit(DQuat::IDENTITY, &pairs);
         assert!(crate::rotation::geodesic_deg(got, r) < 1e-6);
+    }
+
+    #[test]
+    fn a_bone_folded_back_on_its_parent_keeps_its_fold() {
+        // Spine2 returns to the hips (as OpenCollar's mSpine2); the spine above bends.
+        let mut bvh = String::from(
+            "HIERARCHY\nROOT Hips\n{ OFFSET 0 0 0\n\
+             CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n\
+             JOINT Spine1\n{ OFFSET 0 1 0\nCHANNELS 3 Zrotation Xrotation Yrotation\n\
+             JOINT Spine2\n{ OFFSET 0 -1 0\nCHANNELS 3 Zrotation Xrotation Yrotation\n\
+             JOINT Spine\n{ OFFSET 0 1 0\nCHANNELS 3 Zrotation Xrotation Yrotation\n\
+             JOINT Chest\n{ OFFSET 0 2 0\nCHANNELS 3 Zrotation Xrotation Yrotation\n\
+             End Site\n{ OFFSET 0 1 0\n}\n}\n}\n}\n}\n}\nMOTION\nFrames: 20\n\
+             Frame Time: 0.0333333\n",
+        );
+        for t in 0..20 {
+            let bend = 20.0 * (t as f64 / 3.0).sin();
+            bvh.push_str(&format!("0 0 0 {bend} 0 0 0 0 0 0 0 0 0 {bend} 0 0 {bend} 0\n"));
+        }
+        let motion = crate::ingest::bvh::read(bvh.as_bytes()).unwrap().motion;
+        let original = Clip::from_motion(&motion);
+        let mut clip = original.clone();
+        let report = run(&mut clip);
+        assert!(
+            report.notes.iter().any(|n| n.contains("Spine2")),
+            "{:?}",
+            report.notes
+        );
+        let scale = original.diameter();
+        assert!(farthest(&clip.world_positions(), &original.world_positions()) < 1e-9 * scale);
+        // Straightened, Spine1 would turn half a turn to fold Spine2 back down.
+        let worst = clip
+            .rotations
+            .iter()
+            .map(|r| crate::rotation::geodesic_deg(*r, DQuat::IDENTITY))
+            .fold(0.0, f64::max);
+        assert!(worst < 45.0, "a joint turns {worst} degrees");
     }
 
     #[test]

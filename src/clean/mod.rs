@@ -100,9 +100,9 @@ pub static PASSES: [&dyn Pass; 8] = [
     &translation::Translation,
     &bone_length::BoneLength,
     &names_pass::Names,
-    &canonical_rest::CanonicalRest,
     &scale::Scale,
     &resample::Resample,
+    &canonical_rest::CanonicalRest,
 ];
 
 /// The pass called `name`.

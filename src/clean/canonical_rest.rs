@@ -275,7 +275,9 @@ fn rest_frames(clip: &Clip, targets: &[Option<DVec3>]) -> Vec<DQuat> {
         let pairs: Vec<_> = links[j]
             .iter()
             .filter_map(|l| {
-                let named = l.to.checked_sub(n).map_or(l.to, |e| clip.end_sites[e].parent);
+                let named =
+                    l.to.checked_sub(n)
+                        .map_or(l.to, |e| clip.end_sites[e].parent);
                 targets[named].map(|t| (bone(clip, l.to), t, l.direct))
             })
             .collect();
@@ -541,7 +543,9 @@ mod tests {
         );
         for t in 0..20 {
             let bend = 20.0 * (t as f64 / 3.0).sin();
-            bvh.push_str(&format!("0 0 0 {bend} 0 0 0 0 0 0 0 0 0 {bend} 0 0 {bend} 0\n"));
+            bvh.push_str(&format!(
+                "0 0 0 {bend} 0 0 0 0 0 0 0 0 0 {bend} 0 0 {bend} 0\n"
+            ));
         }
         let motion = crate::ingest::bvh::read(bvh.as_bytes()).unwrap().motion;
         let original = Clip::from_motion(&motion);

@@ -150,7 +150,8 @@ fn unfold(clip: &Clip, world: &[DVec3], targets: &mut [Option<DVec3>]) -> Vec<St
     let mut folded = Vec::new();
     for c in 1..n {
         let Some(j) = clip.parents[c] else { continue };
-        // The bone before: the one ending at the nearest joint above `c` away from its parent.
+        // The bone before: the one that ends at `c`'s parent, or above it past zero-length
+        // bones.
         let mut k = j;
         while clip.offsets[k].length() <= tiny {
             match clip.parents[k] {

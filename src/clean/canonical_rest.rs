@@ -148,7 +148,7 @@ fn unfold(clip: &Clip, world: &[DVec3], targets: &mut [Option<DVec3>]) -> Vec<St
     let tiny = 1e-9 * clip.diameter().max(1e-12);
     let cos_fold = 150f64.to_radians().cos();
     let mut folded = Vec::new();
-    for c in 1..n {
+    for (c, target) in targets.iter_mut().enumerate().skip(1) {
         let Some(j) = clip.parents[c] else { continue };
         // The bone before: the one that ends at `c`'s parent, or above it past zero-length
         // bones.
@@ -160,7 +160,7 @@ fn unfold(clip: &Clip, world: &[DVec3], targets: &mut [Option<DVec3>]) -> Vec<St
             }
         }
         let Some(p) = clip.parents[k] else { continue };
-        if targets[c].is_none() || clip.offsets[c].length() <= tiny {
+        if target.is_none() || clip.offsets[c].length() <= tiny {
             continue;
         }
         let rest = clip.offsets[c].normalize().dot(clip.offsets[k].normalize());
@@ -177,7 +177,7 @@ fn unfold(clip: &Clip, world: &[DVec3], targets: &mut [Option<DVec3>]) -> Vec<St
             .collect();
         cos.sort_by(f64::total_cmp);
         if cos.get(cos.len() / 2).is_some_and(|&m| m <= cos_fold) {
-            targets[c] = None;
+            *target = None;
             folded.push(clip.names[c].clone());
         }
     }

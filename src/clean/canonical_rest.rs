@@ -69,8 +69,9 @@ impl Pass for CanonicalRest {
             &clip.translations,
         );
         let folded = unfold(clip, &world, &mut targets);
-        let rest = rest_frames(clip, &targets);
-        resolve(clip, &rest, &world_rotations, &world);
+        let links = links(clip);
+        let rest = rest_frames(clip, &links, &targets);
+        resolve(clip, &links, &rest, &world_rotations, &world);
         clip.rest_turns = if clip.rest_turns.is_empty() {
             rest
         } else {
@@ -267,9 +268,8 @@ fn swing(a: DVec3, b: DVec3) -> DQuat {
 
 /// The world rotation of each joint in the canonical pose: each turned to fit its named
 /// links' directions (unnamed links and joints follow).
-fn rest_frames(clip: &Clip, targets: &[Option<DVec3>]) -> Vec<DQuat> {
+fn rest_frames(clip: &Clip, links: &[Vec<Link>], targets: &[Option<DVec3>]) -> Vec<DQuat> {
     let n = clip.joints();
-    let links = links(clip);
     let mut frames = vec![DQuat::IDENTITY; n];
     for j in 0..n {
         let parent = clip.parents[j].map_or(DQuat::IDENTITY, |p| frames[p]);
@@ -349,9 +349,14 @@ fn spread(vectors: &[DVec3]) -> bool {
 
 /// Poses the rest pose by `rest` (each joint's world rotation) and solves every frame's
 /// local rotations again from its world rotations and positions (before the pass).
-fn resolve(clip: &mut Clip, rest: &[DQuat], world_rotations: &[DQuat], world: &[DVec3]) {
+fn resolve(
+    clip: &mut Clip,
+    links: &[Vec<Link>],
+    rest: &[DQuat],
+    world_rotations: &[DQuat],
+    world: &[DVec3],
+) {
     let n = clip.joints();
-    let links = links(clip);
     for j in 1..n {
         clip.offsets[j] = rest[clip.parents[j].unwrap_or(0)] * clip.offsets[j];
     }

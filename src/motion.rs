@@ -125,6 +125,21 @@ impl Motion {
         )
     }
 
+    /// Every `m`-th frame (frames 0, m, 2m, ...), `m` times the frame time.
+    #[must_use]
+    pub fn every(&self, m: usize) -> Motion {
+        let m = m.max(1);
+        Motion {
+            skeleton: self.skeleton.clone(),
+            frame_time_s: self.frame_time_s * m as f64,
+            frames: self.frames.div_ceil(m),
+            values: (0..self.frames)
+                .step_by(m)
+                .flat_map(|t| self.frame(t).iter().copied())
+                .collect(),
+        }
+    }
+
     /// Non-root joints with position channels (translation beyond their offset).
     #[must_use]
     pub fn translating_joints(&self) -> Vec<usize> {

@@ -82,7 +82,7 @@ pub fn prepare_takes(
 /// rules and the nearest-phrase fallback, as the build cleans it.
 pub fn clean_builtin(path: &Path, motion: &Motion) -> Result<Clip, TokenizeError> {
     let pipeline = LoadedPipeline::builtin().pipeline;
-    let mut clip = Clip::from_motion(motion);
+    let mut clip = clean::clip_of(motion, &pipeline);
     let nearest = nearest_names();
     clean::run(
         &mut clip,

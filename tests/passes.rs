@@ -262,6 +262,27 @@ fn resample_takes_every_mth_frame_or_interpolates() {
     assert_eq!(c.frames, 5);
 }
 
+/// The CMU walk of samples/ (120 fps) through the built-in pipeline, from the clip
+/// `clean::clip_of` gives (every 4th frame) and from the whole clip: the same clip, and
+/// `resample` says what it took.
+#[test]
+fn the_frames_resample_keeps_are_taken_before_the_passes() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/samples/cmu_02_01_walk.bvh");
+    let motion = bvh::read_file(path.as_ref()).unwrap().motion;
+    let p = pipeline();
+    let mut early = clean::clip_of(&motion, &p);
+    assert_eq!((early.frames, early.raw_step), (86, 4.0));
+    let mut whole = Clip::from_motion(&motion);
+    let reports = clean::run(&mut early, &clean::Context::new(&p)).unwrap();
+    clean::run(&mut whole, &clean::Context::new(&p)).unwrap();
+    assert_eq!(early.frames, whole.frames);
+    assert_eq!(early.rotations, whole.rotations);
+    assert_eq!(early.translations, whole.translations);
+    assert_eq!((early.raw_step, early.fps()), (whole.raw_step, whole.fps()));
+    let (_, resample) = reports.iter().find(|(n, _)| *n == "resample").unwrap();
+    assert!(resample.changed && resample.notes[0].contains("every 4th raw frame"));
+}
+
 #[test]
 fn windows_cut_without_overlap_and_short_clips_are_rejected() {
     let c = clip_of(&text(

@@ -225,22 +225,33 @@ fn links(clip: &Clip) -> Vec<Vec<Link>> {
     out
 }
 
+/// Which pair [`orient`] takes exactly (the longest direct one, else the longest), and how
+/// many are direct: of the first vectors and kinds alone, so one answer serves every frame.
+fn anchor(pairs: &[(DVec3, bool)]) -> (Option<usize>, usize) {
+    let longest = |direct: bool| {
+        (0..pairs.len())
+            .filter(|&i| pairs[i].1 == direct)
+            .max_by(|&a, &b| pairs[a].0.length().total_cmp(&pairs[b].0.length()))
+    };
+    let direct = pairs.iter().filter(|p| p.1).count();
+    (longest(true).or_else(|| longest(false)), direct)
+}
+
 /// The rotation from `parent` that takes each pair's first vector onto its second: the
 /// longest direct pair exactly (the smallest turn from `parent`), then a twist about it
 /// that fits the other direct pairs where there are two or more, else the other pairs.
-fn orient(parent: DQuat, pairs: &[(DVec3, DVec3, bool)]) -> DQuat {
-    let longest = |direct: bool| {
-        (0..pairs.len())
-            .filter(|&i| pairs[i].2 == direct)
-            .max_by(|&a, &b| pairs[a].0.length().total_cmp(&pairs[b].0.length()))
-    };
-    let Some(first) = longest(true).or_else(|| longest(false)) else {
+/// `anchor`: the pairs' [`anchor`].
+fn orient(
+    parent: DQuat,
+    pairs: &[(DVec3, DVec3, bool)],
+    (first, direct): (Option<usize>, usize),
+) -> DQuat {
+    let Some(first) = first else {
         return parent;
     };
     let (a, b, _) = pairs[first];
     let axis = b.normalize();
     let q = swing((parent * a).normalize(), axis) * parent;
-    let direct = pairs.iter().filter(|p| p.2).count();
     let (mut sin, mut cos) = (0.0, 0.0);
     for (i, &(a, b, d)) in pairs.iter().enumerate() {
         if i == first || (direct >= 2 && !d) {
@@ -289,7 +300,8 @@ fn rest_frames(clip: &Clip, links: &[Vec<Link>], targets: &[Option<DVec3>]) -> V
         } else {
             pairs
         };
-        frames[j] = fit(orient(parent, &pairs), &pairs);
+        let kinds: Vec<(DVec3, bool)> = pairs.iter().map(|p| (p.0, p.2)).collect();
+        frames[j] = fit(orient(parent, &pairs, anchor(&kinds)), &pairs);
     }
     frames
 }
@@ -376,6 +388,16 @@ fn resolve(
             (bones.len() == links[j].len() && spread(&bones)).then(|| rest[j].inverse())
         })
         .collect();
+    let anchors: Vec<_> = links
+        .iter()
+        .map(|ls| {
+            anchor(
+                &ls.iter()
+                    .map(|l| (bone(clip, l.to), l.direct))
+                    .collect::<Vec<_>>(),
+            )
+        })
+        .collect();
     let mut frame = vec![DQuat::IDENTITY; n];
     let mut pairs = Vec::new();
     for t in 0..clip.frames {
@@ -398,7 +420,7 @@ fn resolve(
                         .iter()
                         .map(|l| (bone(clip, l.to), at(l.to) - at(j), l.direct)),
                 );
-                orient(parent, &pairs)
+                orient(parent, &pairs, anchors[j])
             };
             clip.rotations[t * n + j] = (parent.inverse() * frame[j]).normalize();
             if j > 0 {

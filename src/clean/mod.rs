@@ -111,6 +111,27 @@ pub fn pass(name: &str) -> Option<&'static dyn Pass> {
     PASSES.iter().copied().find(|p| p.name() == name)
 }
 
+/// The clip the pipeline's passes start from: the whole motion, or, where the pipeline
+/// resamples and the motion's nominal rate is a whole multiple m > 1 of its `fps`, every
+/// m-th frame: the frames `resample` keeps, taken first so that no pass works on the others
+/// (a pass that averages over frames, such as `translation`'s constant offsets, averages
+/// over these).
+#[must_use]
+pub fn clip_of(motion: &crate::motion::Motion, pipeline: &Pipeline) -> Clip {
+    let resamples = pipeline
+        .passes
+        .iter()
+        .any(|p| p == resample::Resample.name());
+    match resample::whole_multiple(motion.fps_nominal(), pipeline.fps) {
+        Some(m) if m > 1 && resamples => {
+            let mut clip = Clip::from_motion(&motion.every(m));
+            clip.raw_step = m as f64;
+            clip
+        }
+        _ => Clip::from_motion(motion),
+    }
+}
+
 /// Runs the pipeline's passes in order; the first rejection stops, naming its pass.
 pub fn run(
     clip: &mut Clip,

@@ -13,7 +13,8 @@ impl Pass for Resample {
         "Resamples to the pipeline's `fps` (30 by default), working from the nominal fps \
          (1 / Frame Time rounded to an integer when within 0.1%). When the nominal fps is a \
          whole multiple m of the target, the clip takes every m-th raw frame exactly, no \
-         interpolation (clip frame k is raw frame k*m). Otherwise rotations are slerped and \
+         interpolation (clip frame k is raw frame k*m); those frames are taken as the clip \
+         is read, so the passes before this one work on them alone. Otherwise rotations are slerped and \
          translations interpolated linearly at the target's frame times.\n\
          Why: one frame rate across datasets, so that windows and token rates mean the same \
          thing everywhere.\n\
@@ -27,13 +28,18 @@ impl Pass for Resample {
         let target = pipeline.fps;
         if (raw - target).abs() < 1e-9 * target {
             clip.frame_time_s = 1.0 / target;
+            if clip.raw_step > 1.0 {
+                // Every m-th frame taken before the other passes (`clean::clip_of`).
+                return Ok(PassReport::changed(format!(
+                    "every {}th raw frame, taken as the clip was read",
+                    clip.raw_step
+                )));
+            }
             return Ok(PassReport::unchanged());
         }
         let n = clip.joints();
         let ratio = raw / target;
-        let m = ratio.round();
-        if m >= 1.0 && (ratio - m).abs() < 1e-9 {
-            let m = m as usize;
+        if let Some(m) = whole_multiple(raw, target) {
             let keep: Vec<usize> = (0..clip.frames).step_by(m).collect();
             clip.rotations = gather(&clip.rotations, n, &keep);
             clip.translations = gather(&clip.translations, n, &keep);
@@ -71,6 +77,14 @@ impl Pass for Resample {
             "{raw} fps -> {target} fps: interpolated"
         )))
     }
+}
+
+/// `m` where `raw` fps is `m` times `target` (to 1e-9), `m` >= 1.
+#[must_use]
+pub fn whole_multiple(raw: f64, target: f64) -> Option<usize> {
+    let ratio = raw / target;
+    let m = ratio.round();
+    (m >= 1.0 && (ratio - m).abs() < 1e-9).then_some(m as usize)
 }
 
 fn gather<T: Copy>(v: &[T], n: usize, frames: &[usize]) -> Vec<T> {

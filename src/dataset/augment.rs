@@ -139,6 +139,7 @@ pub fn augment(
     crate::dataset::build::embed_names_or_warn(
         &mut new_skeletons,
         &crate::model::text::nearest_names(),
+        None,
         &mut summary,
     );
     shards::write_skeletons(&out.join("skeletons.parquet"), &new_skeletons)?;

@@ -15,7 +15,7 @@
 //! `rejects.parquet` and `manifest.json`. A build without `--shard` merges itself, so one
 //! build and N merged workers give the same bytes.
 
-use std::collections::{BTreeMap, HashMap, HashSet};
+use std::collections::{BTreeMap, BTreeSet, HashMap, HashSet};
 use std::path::{Path, PathBuf};
 
 use rayon::prelude::*;
@@ -101,45 +101,58 @@ pub struct Summary {
     pub warnings: Vec<String>,
 }
 
-/// Fills every row's `name_embeddings` with the MiniLM embeddings of its canonical names
-/// (models/text-encoder through ONNX Runtime, as `train/` computes them), by the encoder
-/// that `text` holds (the names pass's fallback: one load per build). Without the text
-/// encoder the rows keep none, and the error says how to get it.
-pub fn embed_names(rows: &mut [SkeletonRow], text: &NearestNames) -> Result<(), String> {
-    if rows.is_empty() {
-        return Ok(());
+/// The MiniLM embedding of every name (models/text-encoder through ONNX Runtime, as
+/// `train/` computes them) by the encoder that `text` holds (the names pass's fallback: one
+/// load per build), in one call over the names in order, so the same names give the same
+/// bytes wherever they are embedded. Without the text encoder, the error says how to get it.
+pub fn name_table(
+    names: &BTreeSet<String>,
+    text: &NearestNames,
+) -> Result<HashMap<String, Vec<f32>>, String> {
+    if names.is_empty() {
+        return Ok(HashMap::new());
     }
-    let mut names: Vec<&str> = rows
-        .iter()
-        .flat_map(|r| r.canonical_names.iter().map(String::as_str))
-        .collect();
-    names.sort_unstable();
-    names.dedup();
-    let table: HashMap<String, Vec<f32>> = names
-        .iter()
-        .map(|n| n.to_string())
-        .zip(text.embed(&names)?)
-        .collect();
-    for r in rows {
-        r.name_embeddings = r
-            .canonical_names
-            .iter()
-            .flat_map(|n| table[n].iter().copied())
-            .collect();
-    }
-    Ok(())
+    let refs: Vec<&str> = names.iter().map(String::as_str).collect();
+    Ok(names.iter().cloned().zip(text.embed(&refs)?).collect())
 }
 
-/// [`embed_names`], its failure as a warning in `summary`.
+/// The canonical names of `rows`.
+fn canonical_names(rows: &[SkeletonRow]) -> BTreeSet<String> {
+    rows.iter()
+        .flat_map(|r| r.canonical_names.iter().cloned())
+        .collect()
+}
+
+/// Names embedded ahead of the merge ([`name_table`]): the names, and their table.
+pub(crate) type Embedded = (BTreeSet<String>, Result<HashMap<String, Vec<f32>>, String>);
+
+/// Fills every row's `name_embeddings` with the embeddings of its canonical names (those of
+/// `ahead` where it has exactly these names, else [`name_table`]); without the text encoder
+/// the rows keep none and `summary` gets a warning that says why.
 pub(crate) fn embed_names_or_warn(
     rows: &mut [SkeletonRow],
     text: &NearestNames,
+    ahead: Option<Embedded>,
     summary: &mut Summary,
 ) {
-    if let Err(e) = embed_names(rows, text) {
-        summary
+    let names = canonical_names(rows);
+    let table = match ahead {
+        Some((ahead, table)) if ahead == names => table,
+        _ => name_table(&names, text),
+    };
+    match table {
+        Ok(table) => {
+            for r in rows {
+                r.name_embeddings = r
+                    .canonical_names
+                    .iter()
+                    .flat_map(|n| table[n].iter().copied())
+                    .collect();
+            }
+        }
+        Err(e) => summary
             .warnings
-            .push(format!("skeletons.parquet has no name_embeddings: {e}"));
+            .push(format!("skeletons.parquet has no name_embeddings: {e}")),
     }
 }
 
@@ -434,7 +447,9 @@ pub fn build(opts: &BuildOptions, progress: &dyn Progress) -> Result<Summary, Bu
     };
     let mut resumed = 0;
     let mut known = HashSet::new();
-    std::thread::scope(|scope| {
+    // The canonical names of the skeletons of every chunk processed here.
+    let mut names = BTreeSet::new();
+    let ahead = std::thread::scope(|scope| {
         // A chunk's write (one thread: encoding and compressing its shards) takes about as
         // long as processing the next on every core, so two chunks are written at a time
         // while a third is processed.
@@ -449,6 +464,8 @@ pub fn build(opts: &BuildOptions, progress: &dyn Progress) -> Result<Summary, Bu
                 continue;
             }
             let results = process_chunk(opts, inputs, &side, progress);
+            let skeletons = results.iter().flat_map(|r| &r.skeletons);
+            names.extend(skeletons.flat_map(|s| s.canonical_names.iter().cloned()));
             let copies = copies(&results, &mut known);
             while writing.len() >= WRITERS {
                 wait(writing.pop_front().expect("not empty"))?;
@@ -458,10 +475,23 @@ pub fn build(opts: &BuildOptions, progress: &dyn Progress) -> Result<Summary, Bu
                 scope.spawn(move || write_chunk(opts, k, inputs, results, side_sha256, copies)),
             );
         }
-        writing.into_iter().try_for_each(wait)
+        // The merge's name embeddings, made while the last chunks are written (where every
+        // chunk was processed here: the merge has these skeletons).
+        let ahead = (opts.shard.is_none() && resumed == 0)
+            .then(|| scope.spawn(|| (names.clone(), name_table(&names, &nearest))));
+        writing.into_iter().try_for_each(wait)?;
+        Ok::<_, BuildError>(
+            ahead.map(|a| a.join().unwrap_or_else(|p| std::panic::resume_unwind(p))),
+        )
     })?;
     let mut summary = if opts.shard.is_none() {
-        merge_with(std::slice::from_ref(&opts.out), &opts.out, &nearest, None)?
+        merge_with(
+            std::slice::from_ref(&opts.out),
+            &opts.out,
+            &nearest,
+            None,
+            ahead,
+        )?
     } else {
         Summary {
             inputs: mine.iter().map(|&k| chunk_len(files.len(), size, k)).sum(),
@@ -643,10 +673,11 @@ pub fn merge(data: &[PathBuf], out: &Path, force: bool) -> Result<Summary, Build
     if data.iter().all(|d| d.join("manifest.json").is_file()) {
         return super::join::join(data, out, force);
     }
-    merge_with(data, out, &nearest_names(), Some(force))
+    merge_with(data, out, &nearest_names(), Some(force), None)
 }
 
-/// [`merge`] with the build's name fallback (for the `nearest_names` of the manifest).
+/// [`merge`] with the build's name fallback (for the `nearest_names` of the manifest) and
+/// the names it embedded `ahead`.
 /// Once the chunks are all found, `out` is readied ([`super::prepare_out`] with `force`),
 /// or with `None` (a build merging its own folder) just created.
 fn merge_with(
@@ -654,6 +685,7 @@ fn merge_with(
     out: &Path,
     nearest: &NearestNames,
     force: Option<bool>,
+    ahead: Option<Embedded>,
 ) -> Result<Summary, BuildError> {
     let started = std::time::Instant::now();
     let infos: Vec<BuildInfo> = data
@@ -768,7 +800,7 @@ fn merge_with(
     summary.count_rejects(&rejects);
     summary.skeletons = skeletons.len();
     let mut skeletons: Vec<SkeletonRow> = skeletons.into_values().collect();
-    embed_names_or_warn(&mut skeletons, nearest, &mut summary);
+    embed_names_or_warn(&mut skeletons, nearest, ahead, &mut summary);
     if !summary.unmapped_names.is_empty()
         && let Err(e) = nearest.available()
     {

@@ -109,7 +109,7 @@ pub fn process_file(
             Some(t) => (format!("{stem}:{t}"), format!("take {t}: ")),
             None => (stem.to_string(), String::new()),
         };
-        let mut clip = Clip::from_motion(&take.motion);
+        let mut clip = clean::clip_of(&take.motion, pipeline);
         if let Err((stage, why)) = clean::run(&mut clip, cx) {
             result.reject(rel, stage, format!("{reason_prefix}{}", why.0));
             continue;

@@ -14,8 +14,8 @@ impl Pass for Resample {
          (1 / Frame Time rounded to an integer when within 0.1%). When the nominal fps is a \
          whole multiple m of the target, the clip takes every m-th raw frame exactly, no \
          interpolation (clip frame k is raw frame k*m); those frames are taken as the clip \
-         is read, so the passes before this one work on them alone. Otherwise rotations are slerped and \
-         translations interpolated linearly at the target's frame times.\n\
+         is read, so the passes before this one work on them alone. Otherwise rotations are \
+         slerped and translations interpolated linearly at the target's frame times.\n\
          Why: one frame rate across datasets, so that windows and token rates mean the same \
          thing everywhere.\n\
          Example: a 120 fps CMU clip of 1000 frames becomes 250 frames at 30 fps (raw \

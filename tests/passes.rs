@@ -462,3 +462,45 @@ fn canonical_rest_does_not_make_rotations_jump() {
         assert!(canonical <= raw * 1.1 + 1e-4, "{file}: {canonical} > {raw}");
     }
 }
+
+/// The share of frames in which joint `name`'s local rotation turns more than 90 degrees.
+fn turned_share(c: &Clip, name: &str) -> f64 {
+    let (n, j) = (
+        c.joints(),
+        c.canonical.iter().position(|x| x == name).unwrap(),
+    );
+    let turned = (0..c.frames)
+        .filter(|t| {
+            c.rotations[t * n + j].angle_between(glam::DQuat::IDENTITY) > 90f64.to_radians()
+        })
+        .count();
+    turned as f64 / c.frames as f64
+}
+
+#[test]
+fn canonical_rest_takes_the_turn_a_free_bone_holds_into_the_rest_pose() {
+    // The Labrador's thighs (3ds Max: every bone along X in the file's rest pose, its turn
+    // about the bone arbitrary) hold a half turn about the thigh bone in every frame; only
+    // the thigh bone is named below them, so the canonical pose leaves that turn free.
+    let path = common::sample("labrador_walkrun_007_first120.bvh");
+    let c = cleaned(&path, true);
+    for side in ["Left", "Right"] {
+        let share = turned_share(&c, &format!("{side}Thigh"));
+        assert!(share < 0.05, "{side}Thigh: {share}");
+    }
+    // World positions are kept.
+    let raw = cleaned(&path, false);
+    let err = world_error(&raw, &c, 1.0) / raw.diameter();
+    assert!(err < 1e-9, "{err:e}");
+    let report = clean::pass("canonical_rest")
+        .unwrap()
+        .run(
+            &mut cleaned(&path, false),
+            &clean::Context::new(&pipeline()),
+        )
+        .unwrap();
+    assert!(
+        report.notes.iter().any(|n| n.contains("b_LeftLegUpper")),
+        "{report:?}"
+    );
+}

@@ -26,7 +26,11 @@ impl Pass for CanonicalRest {
          parent that reaches the child, its twist about that bone taken from the joints \
          beyond zero-length children where there are some (the CMU hips), else none. Every \
          joint's world position is unchanged; a twist about a bone that moves no joint is \
-         not kept.\n\
+         not kept. Where the named bones leave a joint's turn about its bone free (one \
+         named bone, or several along one line) and its motion holds a turn about that \
+         bone beyond a quarter turn (mean over the frames, steady), the rest pose takes \
+         that turn and the frames are solved again (the Labrador's thighs: a half turn in \
+         every frame from the file's rest pose).\n\
          Why: Theta holds rotations from each rig's own rest pose and joint frames. The \
          Bandai Namco rig's rest pose is not a pose (each bone along its own X axis), so \
          one pose has other rotations there than on the CMU rig: Bandai's standing \
@@ -70,8 +74,22 @@ impl Pass for CanonicalRest {
         );
         let folded = unfold(clip, &world, &mut targets);
         let links = links(clip);
-        let rest = rest_frames(clip, &links, &targets);
+        let zero = vec![0.0; n];
+        let (mut rest, free) = rest_frames(clip, &links, &targets, &zero);
+        let (offsets, sites) = (clip.offsets.clone(), clip.end_sites.clone());
         resolve(clip, &links, &rest, &world_rotations, &world);
+        // A turn about a free bone that the motion holds goes into the rest pose, and the
+        // frames are solved again from the file's offsets.
+        let twists = held_twists(clip, &free);
+        let twisted: Vec<String> = (0..n)
+            .filter(|&j| twists[j] != 0.0)
+            .map(|j| format!("{} ({:.0} deg)", clip.names[j], twists[j].to_degrees()))
+            .collect();
+        if !twisted.is_empty() {
+            (clip.offsets, clip.end_sites) = (offsets, sites);
+            rest = rest_frames(clip, &links, &targets, &twists).0;
+            resolve(clip, &links, &rest, &world_rotations, &world);
+        }
         clip.rest_turns = if clip.rest_turns.is_empty() {
             rest
         } else {
@@ -88,6 +106,12 @@ impl Pass for CanonicalRest {
             notes.push(format!(
                 "folded bones turn with their parent: {}",
                 folded.join(", ")
+            ));
+        }
+        if !twisted.is_empty() {
+            notes.push(format!(
+                "turned about their bone as their motion holds them: {}",
+                twisted.join(", ")
             ));
         }
         Ok(PassReport {
@@ -278,10 +302,19 @@ fn swing(a: DVec3, b: DVec3) -> DQuat {
 }
 
 /// The world rotation of each joint in the canonical pose: each turned to fit its named
-/// links' directions (unnamed links and joints follow).
-fn rest_frames(clip: &Clip, links: &[Vec<Link>], targets: &[Option<DVec3>]) -> Vec<DQuat> {
+/// links' directions (unnamed links and joints follow), then by `twists[j]` radians about
+/// the direction of the bone it fits exactly. Also, for each joint whose named links leave
+/// its turn about that bone free (one direction, or several along one line), that
+/// direction.
+fn rest_frames(
+    clip: &Clip,
+    links: &[Vec<Link>],
+    targets: &[Option<DVec3>],
+    twists: &[f64],
+) -> (Vec<DQuat>, Vec<Option<DVec3>>) {
     let n = clip.joints();
     let mut frames = vec![DQuat::IDENTITY; n];
+    let mut free = vec![None; n];
     for j in 0..n {
         let parent = clip.parents[j].map_or(DQuat::IDENTITY, |p| frames[p]);
         let pairs: Vec<_> = links[j]
@@ -301,9 +334,49 @@ fn rest_frames(clip: &Clip, links: &[Vec<Link>], targets: &[Option<DVec3>]) -> V
             pairs
         };
         let kinds: Vec<(DVec3, bool)> = pairs.iter().map(|p| (p.0, p.2)).collect();
-        frames[j] = fit(orient(parent, &pairs, anchor(&kinds)), &pairs);
+        let (first, direct) = anchor(&kinds);
+        frames[j] = fit(orient(parent, &pairs, (first, direct)), &pairs);
+        let Some(first) = first else { continue };
+        let axis = pairs[first].1.normalize();
+        if !spread(&kinds.iter().map(|k| k.0).collect::<Vec<_>>()) {
+            free[j] = Some(axis);
+        }
+        if twists[j] != 0.0 {
+            frames[j] = DQuat::from_axis_angle(axis, twists[j]) * frames[j];
+        }
     }
-    frames
+    (frames, free)
+}
+
+/// The turn of each joint about its free axis ([`rest_frames`]) that its motion holds, in
+/// radians: the mean angle of its local rotations' turns about that axis where it is beyond
+/// a quarter turn and steady (mean resultant length above 0.5), else 0. The file's rest
+/// pose left such a turn to every frame (3ds Max exports every bone along X, its turn about
+/// the bone arbitrary: the Labrador's thighs hold a half turn in 96% of frames).
+fn held_twists(clip: &Clip, free: &[Option<DVec3>]) -> Vec<f64> {
+    let n = clip.joints();
+    (0..n)
+        .map(|j| {
+            let Some(axis) = free[j] else { return 0.0 };
+            let (mut sin, mut cos) = (0.0, 0.0);
+            for t in 0..clip.frames {
+                // The turn about `axis` is 2 atan2(s, w): its cosine and sine by the
+                // double-angle formulas.
+                let q = clip.rotations[t * n + j];
+                let (s, w) = (q.xyz().dot(axis), q.w);
+                let norm = (s * s + w * w).max(1e-300);
+                sin += 2.0 * s * w / norm;
+                cos += (w * w - s * s) / norm;
+            }
+            let mean = sin.atan2(cos);
+            let steady = sin.hypot(cos) > 0.5 * clip.frames as f64;
+            if steady && mean.abs() > std::f64::consts::FRAC_PI_2 {
+                mean
+            } else {
+                0.0
+            }
+        })
+        .collect()
 }
 
 /// The rotation that best takes each pair's first vector onto the direction of its second

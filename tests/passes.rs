@@ -504,3 +504,24 @@ fn canonical_rest_takes_the_turn_a_free_bone_holds_into_the_rest_pose() {
         "{report:?}"
     );
 }
+
+#[test]
+fn canonical_rest_leaves_the_turn_a_root_holds_to_its_frames() {
+    // The root's one named bone is the spine; it faces 150 degrees about it in every frame:
+    // where the clip faces, not a rest convention, so the rest pose keeps the file's.
+    let mut text = String::from(
+        "HIERARCHY\nROOT Hips\n{\n OFFSET 0 0 0\n CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n JOINT Spine\n {\n  OFFSET 0 10 0\n  CHANNELS 3 Zrotation Xrotation Yrotation\n  JOINT Neck\n  {\n   OFFSET 0 5 0\n   CHANNELS 3 Zrotation Xrotation Yrotation\n   JOINT Head\n   {\n    OFFSET 0 3 0\n    CHANNELS 3 Zrotation Xrotation Yrotation\n    End Site\n    {\n     OFFSET 0 2 0\n    }\n   }\n  }\n }\n JOINT Prop\n {\n  OFFSET 5 0 0\n  CHANNELS 3 Zrotation Xrotation Yrotation\n  End Site\n  {\n   OFFSET 1 0 0\n  }\n }\n}\nMOTION\nFrames: 4\nFrame Time: 0.0333333\n",
+    );
+    for t in 0..4 {
+        text += &format!("{t} 0 0 0 0 150 0 {t} 0 0 0 0 0 0 0 0 0 0\n");
+    }
+    let mut c = clip_of(&text);
+    run("names", &mut c).unwrap();
+    let report = run("canonical_rest", &mut c).unwrap();
+    assert!(
+        !report.notes.iter().any(|n| n.contains("turned about")),
+        "{report:?}"
+    );
+    let prop = c.names.iter().position(|n| n == "Prop").unwrap();
+    assert!(c.offsets[prop].x > 4.9, "{}", c.offsets[prop]);
+}

@@ -348,16 +348,20 @@ fn rest_frames(
     (frames, free)
 }
 
-/// The turn of each joint about its free axis ([`rest_frames`]) that its motion holds, in
-/// radians: the mean angle of its local rotations' turns about that axis where it is beyond
-/// a quarter turn and steady (mean resultant length above 0.5), else 0. The file's rest
-/// pose left such a turn to every frame (3ds Max exports every bone along X, its turn about
-/// the bone arbitrary: the Labrador's thighs hold a half turn in 96% of frames).
+/// The turn of each joint but the root about its free axis ([`rest_frames`]) that its
+/// motion holds, in radians: the mean angle of its local rotations' turns about that axis
+/// where it is beyond a quarter turn and steady (mean resultant length above 0.5), else 0.
+/// The file's rest pose left such a turn to every frame (3ds Max exports every bone along
+/// X, its turn about the bone arbitrary: the Labrador's thighs hold a half turn in 96% of
+/// frames).
 fn held_twists(clip: &Clip, free: &[Option<DVec3>]) -> Vec<f64> {
     let n = clip.joints();
     (0..n)
         .map(|j| {
-            let Some(axis) = free[j] else { return 0.0 };
+            // A root's turn is where the clip faces, not a rest convention.
+            let (Some(axis), Some(_)) = (free[j], clip.parents[j]) else {
+                return 0.0;
+            };
             let (mut sin, mut cos) = (0.0, 0.0);
             for t in 0..clip.frames {
                 // The turn about `axis` is 2 atan2(s, w): its cosine and sine by the

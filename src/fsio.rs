@@ -326,20 +326,22 @@ fn real(path: &Path) -> PathBuf {
 mod tests {
     use super::*;
 
-    fn tmp(name: &str) -> PathBuf {
-        let dir = std::env::temp_dir().join(format!("uvu-fsio-{name}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
-        dir
+    /// A folder of its own, removed when the test ends.
+    fn tmp(name: &str) -> tempfile::TempDir {
+        tempfile::Builder::new()
+            .prefix(&format!("uvu-fsio-{name}-"))
+            .tempdir()
+            .unwrap()
     }
 
     #[test]
     fn a_symlink_loop_is_walked_once() {
-        let dir = tmp("loop");
+        let tmp = tmp("loop");
+        let dir = tmp.path();
         std::fs::create_dir(dir.join("a")).unwrap();
         std::fs::write(dir.join("a/x.bvh"), "").unwrap();
         std::os::unix::fs::symlink("..", dir.join("a/up")).unwrap();
-        let w = walk(&dir, &["bvh"]).unwrap();
+        let w = walk(dir, &["bvh"]).unwrap();
         assert_eq!(w.files, ["a/x.bvh"]);
         assert_eq!(w.skipped.len(), 1, "{:?}", w.skipped);
         assert_eq!(w.skipped[0].0, "a/up");
@@ -347,7 +349,8 @@ mod tests {
 
     #[test]
     fn special_files_and_big_files_are_refused() {
-        let dir = tmp("special");
+        let tmp = tmp("special");
+        let dir = tmp.path();
         assert!(
             read_file(Path::new("/dev/zero"), MAX_FILE_BYTES)
                 .unwrap_err()
@@ -362,7 +365,8 @@ mod tests {
 
     #[test]
     fn outputs_are_checked_before_the_work() {
-        let dir = tmp("out");
+        let tmp = tmp("out");
+        let dir = tmp.path();
         let file = dir.join("a.bvh");
         assert_eq!(
             Output::check(Path::new("-"), &["bvh"], false).unwrap(),
@@ -384,10 +388,11 @@ mod tests {
 
     #[test]
     fn an_output_folder_cannot_hold_or_be_an_input() {
-        let dir = tmp("nest");
+        let tmp = tmp("nest");
+        let dir = tmp.path();
         let data = dir.join("data");
         std::fs::create_dir(&data).unwrap();
-        for out in [data.clone(), data.join("sub"), dir.clone()] {
+        for out in [data.clone(), data.join("sub"), dir.to_path_buf()] {
             assert!(check_out_dir(&out, &[&data]).is_err(), "{}", out.display());
         }
         assert!(check_out_dir(&dir.join("other"), &[&data]).is_ok());

@@ -4,12 +4,16 @@
 //! Written and read with polars. Lists of joints are flattened: `theta` is `T x J x 9` in
 //! (t, j, c) order, `offsets` is `J x 3` in (j, xyz) order.
 
+mod pages;
 mod rows;
 
 use std::fs::File;
 use std::path::Path;
 
 use polars::prelude::*;
+use polars_parquet::write::{
+    Page, StatisticsOptions, Version, WriteOptions, array_to_columns, compress, get_dtype_encoding,
+};
 use thiserror::Error;
 
 pub use rows::{
@@ -46,28 +50,66 @@ fn polars_err(path: &Path) -> impl Fn(PolarsError) -> ShardError + '_ {
 
 /// Writes `df` to `path` through a temporary file in the same folder and a rename, so a
 /// crash never leaves a half-written shard. Zstd level 1 (on Theta 0.8% smaller than
-/// level 3, and faster: bench/README.md), statistics on, one row group per 4096 rows: the
-/// same bytes for the same rows on every machine.
-pub fn write_parquet(path: &Path, df: &mut DataFrame) -> Result<(), ShardError> {
-    let zstd_level = polars_utils::compression::ZstdLevel::try_new(1).expect("a zstd level");
+/// level 3, and faster: bench/README.md), statistics on, one row group per 4096 rows, the
+/// pages of numeric lists encoded by [`pages::list_pages`]: the same bytes for the same rows
+/// on every machine.
+pub fn write_parquet(path: &Path, df: &DataFrame) -> Result<(), ShardError> {
     let tmp = path.with_extension("parquet.tmp");
     let io = |err| ShardError::Io {
         path: tmp.display().to_string(),
         err,
     };
     let file = File::create(&tmp).map_err(io)?;
-    ParquetWriter::new(file)
-        .with_compression(ParquetCompression::Zstd(Some(zstd_level)))
-        .with_row_group_size(Some(4096))
-        .finish(df)
-        .map_err(polars_err(path))?;
+    write_frame(file, df).map_err(polars_err(path))?;
     std::fs::rename(&tmp, path).map_err(|err| ShardError::Io {
         path: path.display().to_string(),
         err,
     })
 }
 
-/// Reads a Parquet file (all columns, or those named).
+/// Rows per row group.
+const ROW_GROUP: usize = 4096;
+
+/// The Parquet file of `df`, written to `out` by polars, but for the pages of numeric lists.
+fn write_frame<W: std::io::Write>(out: W, df: &DataFrame) -> PolarsResult<()> {
+    let level = polars_utils::compression::ZstdLevel::try_new(1).expect("a zstd level");
+    let compression = ParquetCompression::Zstd(Some(level));
+    let mut writer = ParquetWriter::new(out)
+        .with_compression(compression)
+        .batched(df.schema())?;
+    let options = WriteOptions {
+        statistics: StatisticsOptions::default(),
+        compression: compression.into(),
+        version: Version::V1,
+        data_page_size: None,
+    };
+    let types = writer.parquet_schema().fields().to_vec();
+    for start in (0..df.height()).step_by(ROW_GROUP) {
+        let group = df.slice(start as i64, ROW_GROUP);
+        let arrays = group.rechunk_to_arrow(CompatLevel::newest());
+        let mut columns = Vec::new();
+        for (array, type_) in arrays.iter().zip(&types) {
+            let compressed = |pages: &mut dyn Iterator<Item = PolarsResult<Page>>| {
+                pages
+                    .map(|p| Ok(compress(p?, Vec::new(), options.compression)?))
+                    .collect::<PolarsResult<Vec<_>>>()
+            };
+            match pages::list_pages(array.as_ref(), type_) {
+                Some(pages) => columns.push(compressed(&mut pages.map(Ok))?),
+                None => {
+                    let encoding = get_dtype_encoding(array.dtype());
+                    for mut leaf in array_to_columns(array, type_.clone(), options, &encoding)? {
+                        columns.push(compressed(&mut leaf)?);
+                    }
+                }
+            }
+        }
+        writer.write_row_group(group.height() as u64, &columns)?;
+    }
+    writer.finish()?;
+    Ok(())
+}
+
 /// The columns of a Parquet file and their types (no rows read).
 pub fn parquet_schema(path: &Path) -> Result<Schema, ShardError> {
     Ok(read_parquet_slice(path, 0, 0)?.schema().as_ref().clone())

@@ -368,7 +368,7 @@ fn frame<R>(path: &Path, cols: &[Col<R>], rows: &[R]) -> Result<DataFrame, Shard
 
 /// Writes `rows` as a shard of `cols` (atomically, see [`write_parquet`]).
 fn write<R>(path: &Path, cols: &[Col<R>], rows: &[R]) -> Result<(), ShardError> {
-    write_parquet(path, &mut frame(path, cols, rows)?)
+    write_parquet(path, &frame(path, cols, rows)?)
 }
 
 /// A column's values, with errors that name the shard, the column and the row of a null.
@@ -486,9 +486,9 @@ fn rows_of<'c, R: Default + Clone + 'static>(
 /// Writes clips as one `motions-NNNNN.parquet` shard.
 pub fn write_motions(path: &Path, rows: Vec<MotionRow>) -> Result<(), ShardError> {
     // The rows go before the encoding: Theta is held once, in the frame, while it is written.
-    let mut df = frame(path, MOTION, &rows)?;
+    let df = frame(path, MOTION, &rows)?;
     drop(rows);
-    write_parquet(path, &mut df)
+    write_parquet(path, &df)
 }
 
 /// Writes `skeletons.parquet`.
@@ -593,7 +593,7 @@ mod tests {
         let mut df = read_parquet(&path, None).unwrap();
         let fps = Column::new("fps".into(), [Some(30.0), Some(30.0), None]);
         df.with_column(fps).unwrap();
-        write_parquet(&path, &mut df).unwrap();
+        write_parquet(&path, &df).unwrap();
         let err = read_motions(&path).unwrap_err().to_string();
         assert!(
             err.ends_with("motions-00000.parquet: column fps: row 2: null in a required column"),

@@ -151,4 +151,37 @@ mod tests {
         assert!(parse_f64(b"nan").unwrap().is_nan());
         assert!(parse_f64(b"1e999").unwrap().is_infinite());
     }
+
+    proptest::proptest! {
+        /// Numbers of every digit count, followed by the rest of a row, parse as the
+        /// standard library parses them: on the fast path where it applies, and in full.
+        #[test]
+        fn digits_of_any_count_in_a_row_agree_with_std(
+            negative: bool,
+            int in "[0-9]{0,21}",
+            fraction in proptest::option::of("[0-9]{0,21}"),
+            exponent in proptest::option::of(-30i32..30),
+            after in "[ \t\r\n]?[-0-9.]{0,9}",
+        ) {
+            let mut token = format!("{}{int}", if negative { "-" } else { "" });
+            if let Some(f) = &fraction {
+                token += &format!(".{f}");
+            }
+            if let Some(e) = exponent {
+                token += &format!("e{e}");
+            }
+            let row = format!("{token} {after}");
+            let expected: Option<f64> = token.parse().ok();
+            let got = fast_prefix(row.as_bytes(), 0);
+            if let Some((v, end)) = got {
+                proptest::prop_assert_eq!(end, token.len());
+                proptest::prop_assert_eq!(Some(v.to_bits()), expected.map(f64::to_bits), "{}", token);
+            }
+            proptest::prop_assert_eq!(
+                parse_f64(token.as_bytes()).map(f64::to_bits),
+                expected.map(f64::to_bits),
+                "{}", token
+            );
+        }
+    }
 }

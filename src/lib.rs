@@ -22,6 +22,11 @@
 //! `--no-default-features` builds layers 1-4 (and the metric math) without polars, ort or
 //! tokenizers.
 
+// Shards hold values as their memory (Parquet's plain encoding, the content hash): the
+// little-endian bytes only on a little-endian target.
+#[cfg(target_endian = "big")]
+compile_error!("uvu writes shard values as their memory: little-endian targets only");
+
 pub mod augment;
 pub mod clean;
 #[cfg(feature = "dataset")]

@@ -219,8 +219,9 @@ fn exported_frames_equal_the_raw_frames_in_world_space() {
     assert!(checked.len() > 600, "only {} clips compared", checked.len());
 }
 
-fn build_into(out: &Path, shard: Option<(usize, usize)>, chunk_files: usize) -> build::Summary {
-    let opts = BuildOptions {
+/// The build of the CMU files into `out`.
+fn cmu_build(out: &Path, shard: Option<(usize, usize)>, chunk_files: usize) -> BuildOptions {
+    BuildOptions {
         source: "bvh".into(),
         input: common::data_dir().unwrap().join("human/cmu"),
         out: out.to_path_buf(),
@@ -228,8 +229,11 @@ fn build_into(out: &Path, shard: Option<(usize, usize)>, chunk_files: usize) -> 
         shard,
         chunk_files,
         force: false,
-    };
-    build::build(&opts, &NoProgress).unwrap()
+    }
+}
+
+fn build_into(out: &Path, shard: Option<(usize, usize)>, chunk_files: usize) -> build::Summary {
+    build::build(&cmu_build(out, shard, chunk_files), &NoProgress).unwrap()
 }
 
 /// The dataset files of a folder (not the .chunks working area) and their bytes.
@@ -289,6 +293,25 @@ fn builds_are_deterministic_and_shards_merge_to_the_same_dataset() {
     let err = build::merge(&data, merged.path(), true).unwrap_err();
     assert!(err.to_string().contains("written by an older uvu"), "{err}");
     build_into(workers[0].path(), Some((0, 4)), 16);
+    build::merge(&data, merged.path(), true).unwrap();
+    assert_eq!(dataset_bytes(a.path()), dataset_bytes(merged.path()));
+    // A worker begun by a uvu that hashed clips with sha256 (build.json without
+    // `content_hash`) is neither merged with the others nor resumed, but rebuilt with --force.
+    let info = workers[1].path().join("build.json");
+    let mut json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&info).unwrap()).unwrap();
+    json.as_object_mut().unwrap().remove("content_hash");
+    std::fs::write(&info, serde_json::to_vec(&json).unwrap()).unwrap();
+    let err = build::merge(&data, merged.path(), true).unwrap_err();
+    assert!(
+        err.to_string().contains("content hashes are sha256"),
+        "{err}"
+    );
+    let mut opts = cmu_build(workers[1].path(), Some((1, 4)), 16);
+    let err = build::build(&opts, &NoProgress).unwrap_err();
+    assert!(err.to_string().contains("hashed clips otherwise"), "{err}");
+    opts.force = true;
+    build::build(&opts, &NoProgress).unwrap();
     build::merge(&data, merged.path(), true).unwrap();
     assert_eq!(dataset_bytes(a.path()), dataset_bytes(merged.path()));
 }

@@ -340,6 +340,10 @@ struct BuildInfo {
     /// The pipeline labels' licenses (the manifest and dataset card carry them).
     #[serde(default)]
     licenses: std::collections::BTreeMap<String, String>,
+    /// How the clips' content hashes were made ([`super::file::CONTENT_HASH`]; empty: by
+    /// an older uvu): only chunks with the same one dedupe against each other.
+    #[serde(default)]
+    content_hash: String,
 }
 
 /// The file extensions a source kind reads (ASCII case-insensitive).
@@ -374,9 +378,11 @@ pub fn build(opts: &BuildOptions, progress: &dyn Progress) -> Result<Summary, Bu
         .map_err(io_err(&opts.input))?
         .display()
         .to_string();
-    // `--force` starts over: a resumed build keeps the chunks an older uvu wrote.
-    let resumes = !opts.force
-        && read_json::<BuildInfo>(&opts.out.join("build.json")).is_ok_and(|b| {
+    // `--force` starts over: a resumed build keeps the chunks an older uvu wrote, where it
+    // hashed clips the same way.
+    let begun = read_json::<BuildInfo>(&opts.out.join("build.json"))
+        .ok()
+        .filter(|b| {
             (
                 &b.source,
                 &b.input,
@@ -391,6 +397,17 @@ pub fn build(opts: &BuildOptions, progress: &dyn Progress) -> Result<Summary, Bu
                 opts.shard,
             )
         });
+    let resumes = match begun {
+        Some(b) if !opts.force && b.content_hash != super::file::CONTENT_HASH => {
+            return Err(BuildError::Invalid(format!(
+                "{}: begun by a uvu that hashed clips otherwise; it cannot resume: give --force \
+                 to start over",
+                opts.out.display()
+            )));
+        }
+        Some(_) => !opts.force,
+        None => false,
+    };
     crate::fsio::check_out_dir(&opts.out, &[&opts.input])?;
     let side = match opts.source.as_str() {
         "humanml3d" => Some(humanml3d::load(&opts.input)?),
@@ -433,6 +450,7 @@ pub fn build(opts: &BuildOptions, progress: &dyn Progress) -> Result<Summary, Bu
         chunk_files: size,
         shard: opts.shard,
         licenses: opts.pipeline.pipeline.licenses(),
+        content_hash: super::file::CONTENT_HASH.into(),
     };
     write_json(&opts.out.join("build.json"), &info)?;
     progress.set_total(
@@ -702,16 +720,35 @@ fn merge_with(
             i.inputs,
             i.chunks,
             i.chunk_files,
+            &i.content_hash,
         ) == (
             &first.source,
             &first.pipeline_sha256,
             first.inputs,
             first.chunks,
             first.chunk_files,
+            &first.content_hash,
         );
         if !same {
+            let hashes = if i.content_hash == first.content_hash {
+                String::new()
+            } else {
+                let name = |h: &str| {
+                    if h.is_empty() {
+                        "sha256".to_string()
+                    } else {
+                        h.to_string()
+                    }
+                };
+                format!(
+                    " (its clips' content hashes are {}, those of {} {}: build both with one uvu)",
+                    name(&i.content_hash),
+                    data[0].display(),
+                    name(&first.content_hash)
+                )
+            };
             return Err(BuildError::Invalid(format!(
-                "{} was built from other inputs or another pipeline than {}",
+                "{} was built from other inputs or another pipeline than {}{hashes}",
                 d.display(),
                 data[0].display()
             )));

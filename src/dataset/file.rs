@@ -214,28 +214,26 @@ pub fn add_windows(clip: &Clip, meta: &ClipMeta, pipeline: &Pipeline, result: &m
     result.skeletons.push(skeleton);
 }
 
-/// A clip's Theta (flattened), start position and content hash (32 hex chars of a sha256
-/// over the skeleton hash, Theta and the start position: the dedupe key).
+/// The function of the clips' `content_hash`, recorded in `build.json`: a build resumes and
+/// merges only chunks hashed the same way (before it, sha256).
+pub const CONTENT_HASH: &str = "xxh3-128";
+
+/// A clip's Theta (flattened), start position and content hash (the 128-bit xxh3, 32 hex
+/// chars, of the skeleton hash, Theta's bytes and the start position: the dedupe key;
+/// [`CONTENT_HASH`]).
 #[must_use]
 pub fn theta_row(c: &Clip, skeleton: &str) -> (Vec<f32>, [f64; 3], String) {
     let n = c.joints();
     let roots: Vec<DVec3> = c.translations.iter().step_by(n).copied().collect();
     let theta = theta_from_rotations(n, &c.rotations, &roots);
     let start = theta.start_position.to_array();
-    let mut h = Sha256::new();
+    let mut h = xxhash_rust::xxh3::Xxh3::new();
     h.update(skeleton.as_bytes());
-    // The values' bytes in blocks (one update per value costs more than the hashing).
-    let mut block = [0u8; 4096];
-    for values in theta.values.chunks(block.len() / 4) {
-        for (b, v) in block.chunks_exact_mut(4).zip(values) {
-            b.copy_from_slice(&v.to_le_bytes());
-        }
-        h.update(&block[..values.len() * 4]);
-    }
+    h.update(bytemuck::cast_slice(&theta.values));
     for v in start {
-        h.update(v.to_le_bytes());
+        h.update(&v.to_le_bytes());
     }
-    (theta.values, start, hex(&h.finalize()[..16]))
+    (theta.values, start, format!("{:032x}", h.digest128()))
 }
 
 /// The skeleton row of a cleaned clip; its hash covers canonical names, parents and

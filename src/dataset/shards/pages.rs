@@ -135,15 +135,17 @@ fn page<T: Item>(values: &[T], offsets: &[i64], levels: Levels, primitive: Primi
     rep.write_to(&mut buffer);
     def.write_to(&mut buffer);
     let values = &values[start..end];
-    for v in values {
-        buffer
-            .extend_from_slice(polars_parquet::parquet::types::NativeType::to_le_bytes(v).as_ref());
-    }
-    let (mut min, mut max) = (values.first().copied(), values.first().copied());
-    for &v in values {
-        min = min.map(|m| if v < m { v } else { m });
-        max = max.map(|m| if v > m { v } else { m });
-    }
+    // Plain encoding is the values' little-endian bytes: their memory (src/lib.rs).
+    buffer.extend_from_slice(bytemuck::cast_slice(values));
+    let (min, max) = match values.first() {
+        Some(&v) => {
+            let (lo, hi) = values.iter().fold((v, v), |(lo, hi), &v| {
+                (if v < lo { v } else { lo }, if v > hi { v } else { hi })
+            });
+            (Some(lo), Some(hi))
+        }
+        None => (None, None),
+    };
     let statistics = PrimitiveStatistics {
         primitive_type: primitive.clone(),
         null_count: Some(0),

@@ -274,8 +274,11 @@ fn orient(
         return parent;
     };
     let (a, b, _) = pairs[first];
+    let q = swing(parent * a, b) * parent;
+    if pairs.len() == 1 {
+        return q;
+    }
     let axis = b.normalize();
-    let q = swing((parent * a).normalize(), axis) * parent;
     let (mut sin, mut cos) = (0.0, 0.0);
     for (i, &(a, b, d)) in pairs.iter().enumerate() {
         if i == first || (direct >= 2 && !d) {
@@ -292,13 +295,18 @@ fn orient(
     (DQuat::from_axis_angle(axis, sin.atan2(cos)) * q).normalize()
 }
 
-/// The smallest rotation taking unit vector `a` onto unit vector `b`.
+/// The smallest rotation taking the direction of `a` onto that of `b`: [`between`]'s
+/// formula (which takes vectors of any length), or for nearly opposite ones glam's arc.
+///
+/// [`between`]: crate::rotation::between
 fn swing(a: DVec3, b: DVec3) -> DQuat {
-    if a.dot(b) < -1.0 + 1e-6 {
-        DQuat::from_rotation_arc(a, b)
-    } else {
-        crate::rotation::between(a, b)
+    let lengths = (a.length_squared() * b.length_squared()).sqrt();
+    let dot = a.dot(b);
+    if dot < (-1.0 + 1e-6) * lengths {
+        return DQuat::from_rotation_arc(a.normalize(), b.normalize());
     }
+    let v = a.cross(b);
+    DQuat::from_xyzw(v.x, v.y, v.z, lengths + dot).normalize()
 }
 
 /// The world rotation of each joint in the canonical pose: each turned to fit its named

@@ -216,3 +216,38 @@ fn a_leaf_joint_with_channels_stays_a_joint_when_written() {
     assert_eq!(again.motion, f.motion);
     assert_eq!(again.motion.frame(1)[6..], [7.0, 8.0, 9.0]);
 }
+
+#[test]
+fn read_every_keeps_every_mth_frame_and_still_checks_the_rows_between() {
+    let rows: Vec<String> = (0..7)
+        .map(|t| (0..9).map(|c| format!("{}.25 ", t * 10 + c)).collect())
+        .collect();
+    let text = TWO_JOINTS.replace(
+        "1 2 3 4 5 6 7 8 9\n-1.5e1 2E-2 +3 4. -.5 6 7 8 9\n",
+        &(rows.join("\n") + "\n"),
+    );
+    let all = read(&text).motion;
+    let (every, step) = bvh::read_every(text.as_bytes(), |frame_time| {
+        assert_eq!(frame_time, 0.0083333);
+        3
+    })
+    .unwrap();
+    assert_eq!(step, 3);
+    assert_eq!(every.motion, all.every(3));
+    // Frames 0, 3, 6 kept (7 rows, not 2 as declared: the warning counts every row).
+    assert_eq!(every.motion.frames, 3);
+    assert!(
+        every.warnings[0].contains("7 well-formed data rows"),
+        "{:?}",
+        every.warnings
+    );
+    // A row that is not kept is checked all the same.
+    let bad = text.replace("11.25 ", "11.2.5 ");
+    let err = bvh::read_every(bad.as_bytes(), |_| 3).unwrap_err();
+    assert_eq!(err.line, line_of(&bad, "11.2.5"), "{err}");
+}
+
+/// The 1-based line of the first line that contains `needle`.
+fn line_of(text: &str, needle: &str) -> usize {
+    text.lines().position(|l| l.contains(needle)).unwrap() + 1
+}

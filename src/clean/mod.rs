@@ -118,18 +118,33 @@ pub fn pass(name: &str) -> Option<&'static dyn Pass> {
 /// over these).
 #[must_use]
 pub fn clip_of(motion: &crate::motion::Motion, pipeline: &Pipeline) -> Clip {
+    match frame_step(motion.fps_nominal(), pipeline) {
+        1 => Clip::from_motion(motion),
+        m => clip_every(&motion.every(m), m),
+    }
+}
+
+/// The raw frames per clip frame that [`clip_of`] takes at this nominal rate: m where the
+/// pipeline resamples and the rate is a whole multiple m > 1 of its `fps`, else 1.
+#[must_use]
+pub fn frame_step(fps_nominal: f64, pipeline: &Pipeline) -> usize {
     let resamples = pipeline
         .passes
         .iter()
         .any(|p| p == resample::Resample.name());
-    match resample::whole_multiple(motion.fps_nominal(), pipeline.fps) {
-        Some(m) if m > 1 && resamples => {
-            let mut clip = Clip::from_motion(&motion.every(m));
-            clip.raw_step = m as f64;
-            clip
-        }
-        _ => Clip::from_motion(motion),
+    match resample::whole_multiple(fps_nominal, pipeline.fps) {
+        Some(m) if m > 1 && resamples => m,
+        _ => 1,
     }
+}
+
+/// The clip of a motion that holds every `step`-th raw frame ([`crate::motion::Motion::every`],
+/// or the BVH reader's `read_every`).
+#[must_use]
+pub fn clip_every(motion: &crate::motion::Motion, step: usize) -> Clip {
+    let mut clip = Clip::from_motion(motion);
+    clip.raw_step = step as f64;
+    clip
 }
 
 /// Runs the pipeline's passes in order; the first rejection stops, naming its pass.

@@ -93,7 +93,11 @@ pub fn process_file(
         }
     };
     let mut result = FileResult::new(sha256_hex(&bytes));
-    let takes = match ingest::read_bytes(&path, &bytes, Some(pipeline.fps)) {
+    // A BVH file's frames that `resample` drops are checked, not converted (clip_of).
+    let step = |frame_time_s: f64| {
+        clean::frame_step(crate::motion::nominal_fps(1.0 / frame_time_s), pipeline)
+    };
+    let takes = match ingest::read_bytes_every(&path, &bytes, Some(pipeline.fps), step) {
         Ok(t) => t,
         Err(e) => {
             result.reject(rel, "read", e.reason());
@@ -104,12 +108,15 @@ pub fn process_file(
     let split = split_of(rel, &label.subset, &label.species, pipeline);
     let stem = rel.rsplit_once('.').map_or(rel, |(s, _)| s);
     let caption: Vec<String> = captions.caption(rel).into_iter().collect();
-    for take in takes {
+    for (take, step) in takes {
         let (name, reason_prefix) = match &take.name {
             Some(t) => (format!("{stem}:{t}"), format!("take {t}: ")),
             None => (stem.to_string(), String::new()),
         };
-        let mut clip = clean::clip_of(&take.motion, pipeline);
+        let mut clip = match step {
+            1 => clean::clip_of(&take.motion, pipeline),
+            m => clean::clip_every(&take.motion, m),
+        };
         if let Err((stage, why)) = clean::run(&mut clip, cx) {
             result.reject(rel, stage, format!("{reason_prefix}{}", why.0));
             continue;

@@ -162,6 +162,42 @@ pub fn read_bytes(path: &Path, bytes: &[u8], fps: Option<f64>) -> Result<Vec<Tak
     read_bytes_with(path, bytes, fps, false)
 }
 
+/// [`read_bytes`], but a BVH file keeps only every m-th frame, m = `step(frame_time_s)`
+/// ([`bvh::read_every`]); each take with its m (1 for the other formats).
+pub fn read_bytes_every(
+    path: &Path,
+    bytes: &[u8],
+    fps: Option<f64>,
+    step: impl Fn(f64) -> usize,
+) -> Result<Vec<(Take, usize)>, IngestError> {
+    match Format::of(path) {
+        Some(Format::Bvh) => Ok(vec![bvh_take(path, bytes, step)?]),
+        _ => Ok(read_bytes(path, bytes, fps)?
+            .into_iter()
+            .map(|t| (t, 1))
+            .collect()),
+    }
+}
+
+/// The take of a BVH file that keeps every `step(frame_time_s)`-th frame, and that step.
+fn bvh_take(
+    path: &Path,
+    bytes: &[u8],
+    step: impl Fn(f64) -> usize,
+) -> Result<(Take, usize), IngestError> {
+    let (file, step) = bvh::read_every(bytes, step).map_err(|err| bvh::ReadError::Parse {
+        path: path.to_path_buf(),
+        err,
+    })?;
+    let take = Take {
+        name: None,
+        motion: file.motion,
+        warnings: file.warnings,
+        frames_declared: file.frames_declared,
+    };
+    Ok((take, step))
+}
+
 /// [`read_bytes`]; with `rest`, scene files without animation give their rest pose.
 fn read_bytes_with(
     path: &Path,
@@ -174,18 +210,7 @@ fn read_bytes_with(
         reason,
     };
     match Format::of(path) {
-        Some(Format::Bvh) => {
-            let file = bvh::read(bytes).map_err(|err| bvh::ReadError::Parse {
-                path: path.to_path_buf(),
-                err,
-            })?;
-            Ok(vec![Take {
-                name: None,
-                motion: file.motion,
-                warnings: file.warnings,
-                frames_declared: file.frames_declared,
-            }])
-        }
+        Some(Format::Bvh) => Ok(vec![bvh_take(path, bytes, |_| 1)?.0]),
         Some(Format::Fbx) => fbx::read_takes(bytes, fps, rest).map_err(reject),
         Some(Format::Gltf) => gltf::read_takes(path, bytes, fps, rest).map_err(reject),
         Some(Format::Npz) => {

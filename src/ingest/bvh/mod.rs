@@ -17,7 +17,7 @@ use thiserror::Error;
 use crate::motion::Motion;
 
 pub use number::parse_f64;
-pub use read::read;
+pub use read::{read, read_every};
 pub use write::{to_string, write};
 
 /// A BVH file as read: the motion, what `Frames:` declared, and what was tolerated.

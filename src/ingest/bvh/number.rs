@@ -31,7 +31,15 @@ fn fast(token: &[u8]) -> Option<f64> {
 /// token's end and calls [`parse_f64`]). It stops at the first byte that cannot continue
 /// the number; the caller checks that a delimiter follows.
 #[inline(always)]
-pub fn fast_prefix(src: &[u8], mut i: usize) -> Option<(f64, usize)> {
+pub fn fast_prefix(src: &[u8], i: usize) -> Option<(f64, usize)> {
+    fast_parts(src, i).map(|(m, e, end)| (scaled(m, e), end))
+}
+
+/// [`fast_prefix`] before its last step: the signed integer mantissa (exact in an f64),
+/// the power of ten to scale it by (-22..=22, [`scaled`]) and the position past the
+/// number. The reader checks the rows it does not keep with it: no division.
+#[inline(always)]
+pub fn fast_parts(src: &[u8], mut i: usize) -> Option<(f64, i32, usize)> {
     let negative = sign(src, &mut i);
     let mut mantissa: u64 = 0;
     let start = i;
@@ -75,17 +83,23 @@ pub fn fast_prefix(src: &[u8], mut i: usize) -> Option<(f64, usize)> {
         }
         exponent += if negative_exp { -e } else { e };
     }
-    if mantissa > 1 << 53 {
+    if mantissa > 1 << 53 || !(-22..=22).contains(&exponent) {
         return None;
     }
     let m = mantissa as f64;
-    let v = match exponent {
-        0 => m,
-        1..=22 => m * POW10[exponent as usize],
-        -22..=-1 => m / POW10[(-exponent) as usize],
-        _ => return None,
-    };
-    Some((if negative { -v } else { v }, i))
+    Some((if negative { -m } else { m }, exponent, i))
+}
+
+/// `m` times ten to `exponent` (-22..=22): an exact mantissa times or divided by an exact
+/// power of ten, one correctly rounded operation.
+#[inline(always)]
+#[must_use]
+pub fn scaled(m: f64, exponent: i32) -> f64 {
+    if exponent < 0 {
+        m / POW10[exponent.unsigned_abs() as usize]
+    } else {
+        m * POW10[exponent as usize]
+    }
 }
 
 /// Skips an optional `+` or `-` at `src[*i]`; whether it was `-`.

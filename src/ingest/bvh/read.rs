@@ -5,22 +5,31 @@
 
 use glam::DVec3;
 
-use super::number::{fast_prefix, parse_f64};
+use super::number::{fast_parts, parse_f64, scaled};
 use super::{BvhFile, ParseError};
 use crate::motion::Motion;
 use crate::skeleton::{Channel, EndSite, Skeleton};
 
 /// Reads a BVH file from its bytes.
 pub fn read(src: &[u8]) -> Result<BvhFile, ParseError> {
+    read_every(src, |_| 1).map(|(file, _)| file)
+}
+
+/// Reads a BVH file keeping only every m-th frame (frames 0, m, 2m, ... at m times the
+/// frame time), m = `step(frame_time_s)`; the rows between are checked as every row is
+/// (an error names the line) but their numbers are not converted. Also m.
+pub fn read_every(src: &[u8], step: impl Fn(f64) -> usize) -> Result<(BvhFile, usize), ParseError> {
     let mut lex = Lexer::new(src);
     let skeleton = hierarchy(&mut lex)?;
     let (frames_declared, frame_time_s, mut warnings) = motion_header(&mut lex)?;
+    let step = step(frame_time_s).max(1);
     let channels = skeleton.channel_count();
     let reserve = frames_declared
         .unwrap_or(0)
+        .div_ceil(step)
         .saturating_mul(channels)
         .min(src.len().saturating_sub(lex.pos) / 2 + 1);
-    let rows = rows(src, lex.pos, lex.line, channels, reserve)?;
+    let rows = rows(src, lex.pos, lex.line, (channels, step), reserve)?;
     match frames_declared {
         Some(declared) if declared != rows.frames => warnings.push(format!(
             "Frames: says {declared} but {} well-formed data rows follow; all {} kept",
@@ -34,16 +43,20 @@ pub fn read(src: &[u8]) -> Result<BvhFile, ParseError> {
             rows.dropped, bad.line, bad.column, bad.reason
         ));
     }
-    Ok(BvhFile {
-        motion: Motion {
-            skeleton,
-            frame_time_s,
-            frames: rows.frames,
-            values: rows.values,
+    let motion = Motion {
+        skeleton,
+        frame_time_s: frame_time_s * step as f64,
+        frames: rows.frames.div_ceil(step),
+        values: rows.values,
+    };
+    Ok((
+        BvhFile {
+            motion,
+            frames_declared,
+            warnings,
         },
-        frames_declared,
-        warnings,
-    })
+        step,
+    ))
 }
 
 /// A token of the hierarchy and header, with its 1-based position.
@@ -420,12 +433,13 @@ struct Rows {
 
 /// Parses the data rows from `pos` (at the end of the Frame Time line, `line`). A row is
 /// well-formed when it has exactly `channels` numbers; blank lines are skipped. Lines that
-/// are not frames are dropped when no frame follows them, else they are an error.
+/// are not frames are dropped when no frame follows them, else they are an error. The
+/// values of every `step`-th frame are kept; `frames` counts them all.
 fn rows(
     src: &[u8],
     mut pos: usize,
     mut line: usize,
-    channels: usize,
+    (channels, step): (usize, usize),
     reserve: usize,
 ) -> Result<Rows, ParseError> {
     let mut out = Rows {
@@ -439,6 +453,7 @@ fn rows(
         line += 1;
         let line_start = pos;
         let row_start = out.values.len();
+        let keep = out.frames.is_multiple_of(step);
         let mut count = 0;
         let mut bad: Option<BadLine> = None;
         loop {
@@ -447,14 +462,16 @@ fn rows(
             }
             let start = pos;
             if bad.is_none()
-                && let Some((v, end)) = fast_prefix(src, pos)
+                && let Some((m, e, end)) = fast_parts(src, pos)
                 && src.get(end).is_none_or(|b| is_delimiter(*b))
             {
                 // The common case: a plain decimal, parsed in one pass.
                 pos = end;
                 count += 1;
                 if count <= channels {
-                    out.values.push(v);
+                    if keep {
+                        out.values.push(scaled(m, e));
+                    }
                     continue;
                 }
             }
@@ -481,7 +498,9 @@ fn rows(
                 Some(v) if v.is_finite() => {
                     count += 1;
                     if count <= channels {
-                        out.values.push(v);
+                        if keep {
+                            out.values.push(v);
+                        }
                     } else {
                         bad = Some(BadLine {
                             line,

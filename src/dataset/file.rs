@@ -227,7 +227,7 @@ pub const CONTENT_HASH: &str = "xxh3-128";
 
 /// A clip's Theta (flattened), start position and content hash (the 128-bit xxh3, 32 hex
 /// chars, of the skeleton hash, Theta's bytes and the start position: the dedupe key;
-/// [`CONTENT_HASH`]).
+/// `CONTENT_HASH`).
 #[must_use]
 pub fn theta_row(c: &Clip, skeleton: &str) -> (Vec<f32>, [f64; 3], String) {
     let n = c.joints();

@@ -51,7 +51,7 @@ fn polars_err(path: &Path) -> impl Fn(PolarsError) -> ShardError + '_ {
 /// Writes `df` to `path` through a temporary file in the same folder and a rename, so a
 /// crash never leaves a half-written shard. Zstd level 1 (on Theta 0.8% smaller than
 /// level 3, and faster: bench/README.md), statistics on, one row group per 4096 rows, the
-/// pages of numeric lists encoded by [`pages::list_pages`]: the same bytes for the same rows
+/// pages of numeric lists encoded by `pages::list_pages`: the same bytes for the same rows
 /// on every machine.
 pub fn write_parquet(path: &Path, df: &DataFrame) -> Result<(), ShardError> {
     let tmp = path.with_extension("parquet.tmp");

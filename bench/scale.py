@@ -5,10 +5,12 @@ nor the dedupe pass folds copies together). Builds each with the release binary 
 prints files/s, MB/s, peak RSS and the ratio of time per file to the smallest corpus;
 then checks that 4 `--shard` builds joined by `uvu merge` give the same bytes as one.
 With `--baseline BIN` (another uvu binary, e.g. a release build of an earlier commit) each
-corpus is built by both, one after the other, and the table gives the speed-up.
+corpus is built by both, one after the other, and the table gives the speed-up; with
+`--baseline-root DIR` the baseline runs in DIR, so that it finds DIR/models/text-encoder
+(the text encoder as that commit's setup exported it) before this checkout's.
 
     python3 bench/scale.py [--sizes 1000 10000 50000] [--work /tmp/uvu-scale] [--keep]
-                           [--baseline BIN]
+                           [--baseline BIN [--baseline-root DIR]]
 """
 
 import argparse
@@ -71,11 +73,11 @@ def make_corpus(folder: pathlib.Path, size: int, files) -> int:
     return total
 
 
-def run(args: list[str], uvu: pathlib.Path = UVU) -> tuple[dict, float, float]:
-    """Runs uvu; returns its JSON summary, wall seconds and its own peak RSS in MiB."""
+def run(args: list[str], uvu: pathlib.Path = UVU, cwd: pathlib.Path | None = None) -> tuple[dict, float, float]:
+    """Runs uvu (in `cwd`); returns its JSON summary, wall seconds and its own peak RSS in MiB."""
     with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
         start = time.perf_counter()
-        child = subprocess.Popen([str(uvu), *args, "--json"], stdout=out, stderr=err)
+        child = subprocess.Popen([str(uvu), *args, "--json"], stdout=out, stderr=err, cwd=cwd)
         _, status, usage = os.wait4(child.pid, 0)
         wall = time.perf_counter() - start
         out.seek(0)
@@ -98,6 +100,7 @@ def main() -> None:
     parser.add_argument("--shard-check", type=int, default=10000, help="corpus size for the 4-shard check")
     parser.add_argument("--keep", action="store_true", help="keep the corpora")
     parser.add_argument("--baseline", type=pathlib.Path, help="another uvu binary to build each corpus with too")
+    parser.add_argument("--baseline-root", type=pathlib.Path, help="the folder the baseline runs in (its models/)")
     args = parser.parse_args()
     if not UVU.exists():
         subprocess.run(["cargo", "build", "--release", "--locked"], cwd=ROOT, check=True)
@@ -112,7 +115,7 @@ def main() -> None:
         build = ["build", "--source", "bvh", "--input", str(corpus), "--out", str(out), "--pipeline", str(PIPELINE)]
         if args.baseline:
             shutil.rmtree(out, ignore_errors=True)
-            summary, wall, rss = run(build, args.baseline)
+            summary, wall, rss = run(build, args.baseline, args.baseline_root)
             baselines.append((size, total, wall, rss, summary))
             report("baseline", size, total, made, wall, rss, summary)
         shutil.rmtree(out, ignore_errors=True)

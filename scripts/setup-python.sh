@@ -20,7 +20,9 @@ fi
 # Every time: cargo rebuilds the extension only when the Rust source changed.
 .venv/bin/pip install --quiet -e ./python
 
-# The text encoder (all-MiniLM-L6-v2 as ONNX + tokenizer.json); gitignored, ~90 MB.
-if [ ! -f models/text-encoder/model.onnx ]; then
+# The text encoder (all-MiniLM-L6-v2 as ONNX, its weights in model.onnx.data, and
+# tokenizer.json); gitignored, ~90 MB. An export from before the weights had their own
+# file is made again.
+if [ ! -f models/text-encoder/model.onnx.data ]; then
     HF_HUB_OFFLINE=1 .venv/bin/python -m necro.text_encoder export --out models/text-encoder
 fi

@@ -10,6 +10,7 @@ use std::process::Command;
 use uvu::clean::config::{LoadedPipeline, Pipeline};
 use uvu::clean::{self, Clip, NearestNames};
 use uvu::ingest::bvh;
+use uvu::model::text::CachedEncoder;
 use uvu::model::{TextEncoder, text};
 
 #[test]
@@ -55,6 +56,100 @@ fn rust_embeddings_match_sentence_transformers() {
             .fold(0.0, f32::max);
         assert!(diff <= 1e-4, "{text:?}: max difference {diff}");
     }
+}
+
+/// The exported text encoder's folder; absent, the caller skips, except under CI.
+fn encoder_dir() -> Option<std::path::PathBuf> {
+    let dir = text::default_dir();
+    if dir.join("model.onnx").is_file() {
+        return Some(dir);
+    }
+    assert!(
+        std::env::var_os("CI").is_none(),
+        "CI must have {}",
+        dir.display()
+    );
+    eprintln!(
+        "SKIPPED: no text encoder at {} (bash scripts/setup-python.sh)",
+        dir.display()
+    );
+    None
+}
+
+#[test]
+fn an_embedding_has_the_same_bits_in_any_batch_and_on_any_thread_count() {
+    let Some(dir) = encoder_dir() else {
+        return;
+    };
+    let alone = |text: &str| {
+        TextEncoder::load(&dir, 1)
+            .unwrap()
+            .encode(&[text])
+            .unwrap()
+            .remove(0)
+    };
+    let texts = [
+        "Chest",
+        "LeftUpperArm",
+        "a person walks forward and turns left",
+        "dog",
+        "chest",
+    ];
+    for threads in [1, 2] {
+        let batch = TextEncoder::load(&dir, threads)
+            .unwrap()
+            .encode(&texts)
+            .unwrap();
+        for (v, text) in batch.iter().zip(texts) {
+            assert!(
+                *v == alone(text),
+                "{text:?} on {threads} threads differs from it alone"
+            );
+        }
+    }
+    // Same tokens (MiniLM is uncased), same vector.
+    assert_eq!(alone("Chest"), alone("chest"));
+}
+
+#[test]
+fn cached_embeddings_are_the_encoders_and_spare_its_load() {
+    let Some(dir) = encoder_dir() else {
+        return;
+    };
+    let cache = tempfile::tempdir().unwrap();
+    let texts = ["LeftUpperArm", "Tail2", "LeftUpperArm"];
+    let mut first = CachedEncoder::open(&dir, 1, Some(cache.path()));
+    let computed = first.encode(&texts).unwrap();
+    assert!(first.loaded());
+    assert!(
+        computed[0]
+            == TextEncoder::load(&dir, 1)
+                .unwrap()
+                .encode(&texts[..1])
+                .unwrap()[0]
+    );
+    let mut again = CachedEncoder::open(&dir, 1, Some(cache.path()));
+    assert!(again.encode(&texts).unwrap() == computed);
+    assert!(
+        !again.loaded(),
+        "every text was cached: the encoder need not load"
+    );
+    again.encode(&["RightFoot"]).unwrap();
+    assert!(again.loaded());
+    // A file cut short (or otherwise not as written) is not read: its texts are encoded.
+    let file = std::fs::read_dir(cache.path())
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
+    let bytes = std::fs::read(&file).unwrap();
+    std::fs::write(&file, &bytes[..bytes.len() - 10]).unwrap();
+    let mut cut = CachedEncoder::open(&dir, 1, Some(cache.path()));
+    assert!(cut.encode(&["LeftUpperArm"]).unwrap()[0] == computed[0] && cut.loaded());
+    // No cache folder: every text is encoded.
+    let mut none = CachedEncoder::open(&dir, 1, None);
+    assert!(none.encode(&texts[..1]).unwrap()[0] == computed[0] && none.loaded());
 }
 
 #[test]

@@ -103,8 +103,8 @@ pub struct Summary {
 
 /// The MiniLM embedding of every name (models/text-encoder through ONNX Runtime, as
 /// `train/` computes them) by the encoder that `text` holds (the names pass's fallback: one
-/// load per build), in one call over the names in order, so the same names give the same
-/// bytes wherever they are embedded. Without the text encoder, the error says how to get it.
+/// load per build, none where its cache has every name); a name gets the same bytes
+/// wherever it is embedded. Without the text encoder, the error says how to get it.
 pub fn name_table(
     names: &BTreeSet<String>,
     text: &NearestNames,
@@ -468,6 +468,9 @@ pub fn build(opts: &BuildOptions, progress: &dyn Progress) -> Result<Summary, Bu
     // The canonical names of the skeletons of every chunk processed here.
     let mut names = BTreeSet::new();
     let ahead = std::thread::scope(|scope| {
+        // The text encoder loads while the first chunk is processed (the names pass's
+        // fallback and the name table need it), so no worker idles a core waiting for it.
+        scope.spawn(|| nearest.available());
         // A chunk's write (one thread: encoding and compressing its shards) takes about as
         // long as processing the next on every core, so two chunks are written at a time
         // while a third is processed.

@@ -29,6 +29,7 @@ def test_onnx_matches_sentence_transformers(exported):
     ids = np.array([e.ids for e in enc], dtype=np.int64)
     mask = np.array([e.attention_mask for e in enc], dtype=np.int64)
     assert ids.shape[1] == 256  # truncated to max_seq_length, padded to the longest
+    assert (exported / text_encoder.WEIGHTS).stat().st_size > 80e6  # the weights, apart
     sess = ort.InferenceSession(str(exported / "model.onnx"), providers=["CPUExecutionProvider"])
     got = sess.run(["embedding"], {"input_ids": ids, "attention_mask": mask})[0]
     want = text_encoder.encode(TEXTS)

@@ -26,8 +26,6 @@ pub struct TextEncoder {
     tokenizer: Tokenizer,
     session: Session,
     dir: PathBuf,
-    /// The embeddings so far, by token ids.
-    known: HashMap<Vec<i64>, Vec<f32>>,
 }
 
 /// Where the setup puts the text encoder: `models/text-encoder` of the project.
@@ -52,14 +50,13 @@ impl TextEncoder {
             tokenizer,
             session: session(&dir.join("model.onnx"), threads)?,
             dir: dir.to_path_buf(),
-            known: HashMap::new(),
         })
     }
 
     /// One 384-d unit vector per text. Texts run in batches of equal token count, none
     /// padded, so a text's embedding depends on its tokens alone: ONNX Runtime's CPU kernels
     /// give a row the same bits in any batch, where a padded row differs in its last bits.
-    /// Texts of the same tokens ("Chest", "chest") run once, and each only once per encoder.
+    /// Texts of the same tokens ("Chest", "chest") run once.
     pub fn encode(&mut self, texts: &[&str]) -> Result<Vec<Vec<f32>>, ModelError> {
         let mut tokens = Vec::with_capacity(texts.len());
         for text in texts {
@@ -77,21 +74,16 @@ impl TextEncoder {
                 .collect();
             tokens.push(ids);
         }
-        let mut missing: Vec<&Vec<i64>> = tokens
-            .iter()
-            .filter(|t| !self.known.contains_key(*t))
-            .collect();
-        missing.sort_by_key(|t| (t.len(), *t));
-        missing.dedup();
-        for same in missing.chunk_by(|a, b| a.len() == b.len()) {
+        let mut distinct: Vec<&Vec<i64>> = tokens.iter().collect();
+        distinct.sort_by_key(|t| (t.len(), *t));
+        distinct.dedup();
+        let mut vectors = HashMap::with_capacity(distinct.len());
+        for same in distinct.chunk_by(|a, b| a.len() == b.len()) {
             for batch in same.chunks(BATCH) {
-                let vectors = self.run(batch)?;
-                for (ids, v) in batch.iter().zip(vectors) {
-                    self.known.insert((*ids).clone(), v);
-                }
+                vectors.extend(batch.iter().copied().zip(self.run(batch)?));
             }
         }
-        Ok(tokens.iter().map(|t| self.known[t].clone()).collect())
+        Ok(tokens.iter().map(|t| vectors[t].clone()).collect())
     }
 
     fn err(&self, message: String) -> ModelError {

@@ -171,9 +171,9 @@ pub fn cache_dir() -> Option<PathBuf> {
 /// What the cache file of the encoder in `dir` is named by; `None` where a file is missing.
 fn encoder_key(dir: &Path) -> Option<String> {
     let mut h = xxhash_rust::xxh3::Xxh3::new();
+    let mut block = vec![0; 1 << 20];
     for name in ["model.onnx", "model.onnx.data", "tokenizer.json"] {
         let mut file = std::fs::File::open(dir.join(name)).ok()?;
-        let mut block = vec![0; 1 << 20];
         loop {
             let n = std::io::Read::read(&mut file, &mut block).ok()?;
             if n == 0 {

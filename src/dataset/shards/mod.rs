@@ -59,8 +59,10 @@ pub fn write_parquet(path: &Path, df: &DataFrame) -> Result<(), ShardError> {
         path: tmp.display().to_string(),
         err,
     };
-    let file = File::create(&tmp).map_err(io)?;
-    write_frame(file, df).map_err(polars_err(path))?;
+    // Buffered: polars writes the footer's thrift fields a few bytes at a time.
+    let mut file = std::io::BufWriter::new(File::create(&tmp).map_err(io)?);
+    write_frame(&mut file, df).map_err(polars_err(path))?;
+    std::io::Write::flush(&mut file).map_err(io)?;
     std::fs::rename(&tmp, path).map_err(|err| ShardError::Io {
         path: path.display().to_string(),
         err,

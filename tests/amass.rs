@@ -4,33 +4,12 @@
 //! Python with numpy and scipy comes from the project's venv (`.venv`, made by .ci/run)
 //! or `UVU_PYTHON`.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 use uvu::ingest::amass;
-
-fn python() -> Option<PathBuf> {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let candidate = std::env::var_os("UVU_PYTHON")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| root.join(".venv/bin/python"));
-    let ok = Command::new(&candidate)
-        .args(["-c", "import numpy, scipy"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if ok {
-        return Some(candidate);
-    }
-    assert!(
-        std::env::var_os("CI").is_none(),
-        "CI must have numpy and scipy (.ci/run installs them)"
-    );
-    eprintln!(
-        "SKIPPED: no Python with numpy and scipy at {} (run .ci/run once)",
-        candidate.display()
-    );
-    None
-}
 
 fn script() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/amass_npz.py")
@@ -49,7 +28,7 @@ fn run_ok(cmd: &mut Command) -> Output {
 
 /// The synthetic files of tests/amass_npz.py in a temp folder.
 fn synthetic() -> Option<(tempfile::TempDir, PathBuf)> {
-    let python = python()?;
+    let python = common::python(&["numpy", "scipy"])?;
     let dir = tempfile::tempdir().unwrap();
     run_ok(
         Command::new(&python)
@@ -497,7 +476,7 @@ fn compare_with_reference(python: &Path, dir: &Path, extra: &[&str]) {
 
 #[test]
 fn humanml3d_export_equals_humanml3d_own_notebooks() {
-    let Some(python) = python() else {
+    let Some(python) = common::python(&["numpy", "scipy"]) else {
         return;
     };
     let input = tempfile::tempdir().unwrap();

@@ -398,12 +398,8 @@ fn glb_check_modules() -> Option<PathBuf> {
             .output()
             .is_ok_and(|o| o.status.success())
     };
-    if !(has("node") && has("npm")) {
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "CI must have node and npm"
-        );
-        eprintln!("SKIPPED: no node and npm: the Khronos validator and three.js checks");
+    let what = "node and npm: the Khronos validator and three.js checks";
+    if !common::needed(has("node") && has("npm"), what, "apt-get install nodejs npm") {
         return None;
     }
     if !prefix.join("node_modules/three/package.json").exists() {

@@ -61,19 +61,9 @@ fn rust_embeddings_match_sentence_transformers() {
 /// The exported text encoder's folder; absent, the caller skips, except under CI.
 fn encoder_dir() -> Option<std::path::PathBuf> {
     let dir = text::default_dir();
-    if dir.join("model.onnx").is_file() {
-        return Some(dir);
-    }
-    assert!(
-        std::env::var_os("CI").is_none(),
-        "CI must have {}",
-        dir.display()
-    );
-    eprintln!(
-        "SKIPPED: no text encoder at {} (bash scripts/setup-python.sh)",
-        dir.display()
-    );
-    None
+    let what = format!("text encoder at {}", dir.display());
+    common::needed(dir.join("model.onnx").is_file(), &what, "bash scripts/setup-python.sh")
+        .then_some(dir)
 }
 
 #[test]

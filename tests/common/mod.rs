@@ -68,9 +68,18 @@ pub fn motions(dir: &Path) -> Vec<MotionRow> {
         .collect()
 }
 
+/// Whether a part a test needs is here (`found`). Absent, the caller skips, saying so,
+/// except under CI (`CI` set), where it fails: CI installs every part (`how`).
+pub fn needed(found: bool, what: &str, how: &str) -> bool {
+    if !found {
+        assert!(std::env::var_os("CI").is_none(), "CI must have {what} ({how})");
+        eprintln!("SKIPPED: no {what} ({how})");
+    }
+    found
+}
+
 /// The project's Python (`.venv/bin/python`, made by .ci/run, or `UVU_PYTHON`) when it can
-/// import every module of `modules`. Absent, the caller skips, except under CI (`CI` set),
-/// where it fails: CI installs them.
+/// import every module of `modules`; else None, as [`needed`] says.
 pub fn python(modules: &[&str]) -> Option<PathBuf> {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let candidate = std::env::var_os("UVU_PYTHON")
@@ -81,19 +90,8 @@ pub fn python(modules: &[&str]) -> Option<PathBuf> {
         .args(["-c", &import])
         .output()
         .is_ok_and(|o| o.status.success());
-    if ok {
-        return Some(candidate);
-    }
-    assert!(
-        std::env::var_os("CI").is_none(),
-        "CI must have a Python with {modules:?} at {} (.ci/run installs it)",
-        candidate.display()
-    );
-    eprintln!(
-        "SKIPPED: no Python with {modules:?} at {} (run .ci/run once)",
-        candidate.display()
-    );
-    None
+    let what = format!("Python with {modules:?} at {}", candidate.display());
+    needed(ok, &what, ".ci/run installs it").then_some(candidate)
 }
 
 /// Runs the `uvu` binary, asserting that it succeeds.

@@ -12,7 +12,10 @@ uvu=./target/debug/uvu
 out=out/ci-eval
 rm -rf "$out"
 mkdir -p "$out" metrics
-models=(--model models/nec-rvq6 --model models/zeropad-rvq6 --evaluator models/evaluator)
+# The rows of the paper's Table 1 that this project trains: NEC with RVQ and with one
+# codebook, the zero-pad baseline with RVQ and with one (T2M-GPT's tokenizer shape).
+models=(--model models/nec-rvq6 --model models/zeropad-rvq6 --model models/nec-vq
+    --model models/zeropad-vq --evaluator models/evaluator)
 check() {
     local name=$1
     shift

@@ -349,6 +349,9 @@ NAMES = {
     "small-owo": lambda: _small("owo", "small-owo"),
     "small-nec-vq": lambda: _small("nec", "small-nec-vq", "vq", 1),
     "small-zeropad-rvq6": lambda: _small("zeropad", "small-zeropad-rvq6"),
+    # The zero-pad baseline with one codebook: T2M-GPT's tokenizer shape (Table 1's first
+    # row), variant zeropad-rvq of depth 1.
+    "small-zeropad-vq": lambda: _small("zeropad", "small-zeropad-vq", "vq", 1),
     "small-evaluator": lambda: _evaluator(_small("evaluator", "small-evaluator")),
     "paper-owo": lambda: _paper("owo", "paper-owo"),
     "paper-nec-vq": lambda: _paper("nec", "paper-nec-vq", "vq", 1),

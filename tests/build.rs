@@ -399,7 +399,11 @@ fn glb_check_modules() -> Option<PathBuf> {
             .is_ok_and(|o| o.status.success())
     };
     let what = "node and npm: the Khronos validator and three.js checks";
-    if !common::needed(has("node") && has("npm"), what, "apt-get install nodejs npm") {
+    if !common::needed(
+        has("node") && has("npm"),
+        what,
+        "apt-get install nodejs npm",
+    ) {
         return None;
     }
     if !prefix.join("node_modules/three/package.json").exists() {

@@ -62,8 +62,12 @@ fn rust_embeddings_match_sentence_transformers() {
 fn encoder_dir() -> Option<std::path::PathBuf> {
     let dir = text::default_dir();
     let what = format!("text encoder at {}", dir.display());
-    common::needed(dir.join("model.onnx").is_file(), &what, "bash scripts/setup-python.sh")
-        .then_some(dir)
+    common::needed(
+        dir.join("model.onnx").is_file(),
+        &what,
+        "bash scripts/setup-python.sh",
+    )
+    .then_some(dir)
 }
 
 #[test]

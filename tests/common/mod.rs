@@ -72,7 +72,10 @@ pub fn motions(dir: &Path) -> Vec<MotionRow> {
 /// except under CI (`CI` set), where it fails: CI installs every part (`how`).
 pub fn needed(found: bool, what: &str, how: &str) -> bool {
     if !found {
-        assert!(std::env::var_os("CI").is_none(), "CI must have {what} ({how})");
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI must have {what} ({how})"
+        );
         eprintln!("SKIPPED: no {what} ({how})");
     }
     found

@@ -356,6 +356,7 @@ NAMES = {
     "paper-owo": lambda: _paper("owo", "paper-owo"),
     "paper-nec-vq": lambda: _paper("nec", "paper-nec-vq", "vq", 1),
     "paper-zeropad-rvq6": lambda: _paper("zeropad", "paper-zeropad-rvq6"),
+    "paper-zeropad-vq": lambda: _paper("zeropad", "paper-zeropad-vq", "vq", 1),
     "paper-evaluator": lambda: _evaluator(_paper("evaluator", "paper-evaluator")),
 }
 

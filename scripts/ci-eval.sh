@@ -8,7 +8,7 @@
 # transfer figures). UPDATE=1 rewrites metrics/ instead (after retraining a shipped model).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-uvu=./target/debug/uvu
+uvu=${UVU:-./target/debug/uvu}  # UVU=target/release/uvu: the same figures, faster
 out=out/ci-eval
 rm -rf "$out"
 mkdir -p "$out" metrics

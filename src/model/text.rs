@@ -87,19 +87,13 @@ impl TextEncoder {
     }
 
     fn err(&self, message: String) -> ModelError {
-        ModelError::Model {
-            path: self.dir.display().to_string(),
-            message,
-        }
+        model_error(&self.dir, message)
     }
 
     /// The embeddings of token rows of one length.
     fn run(&mut self, rows: &[&Vec<i64>]) -> Result<Vec<Vec<f32>>, ModelError> {
-        let path = self.dir.display().to_string();
-        let err = |message: String| ModelError::Model {
-            path: path.clone(),
-            message,
-        };
+        // Not `self.err`: the session is borrowed mutably below.
+        let err = |message: String| model_error(&self.dir, message);
         let shape = (rows.len(), rows[0].len());
         let flat = rows.iter().flat_map(|r| r.iter().copied()).collect();
         let ids = Array2::from_shape_vec(shape, flat).map_err(|e| err(e.to_string()))?;
@@ -118,6 +112,13 @@ impl TextEncoder {
             )));
         }
         Ok(values.chunks_exact(DIM).map(<[f32]>::to_vec).collect())
+    }
+}
+
+fn model_error(dir: &Path, message: String) -> ModelError {
+    ModelError::Model {
+        path: dir.display().to_string(),
+        message,
     }
 }
 
@@ -253,8 +254,12 @@ fn write_cache(path: &Path, known: &HashMap<String, Vec<f32>>) -> std::io::Resul
     std::fs::create_dir_all(path.parent().unwrap_or(Path::new(".")))?;
     let n = WRITES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let tmp = path.with_extension(format!("tmp{}-{n}", std::process::id()));
-    std::fs::write(&tmp, bytes)?;
-    std::fs::rename(&tmp, path)
+    std::fs::write(&tmp, bytes)
+        .and_then(|()| std::fs::rename(&tmp, path))
+        .inspect_err(|_| {
+            // A full disk leaves no partial file behind.
+            let _ = std::fs::remove_file(&tmp);
+        })
 }
 
 impl CachedEncoder {

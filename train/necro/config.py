@@ -286,7 +286,9 @@ def _pretext(kind: str, owo: OwOConfig) -> OwOConfig:
     return owo
 
 
-def _small(kind: str, name: str, qtype: str = "rvq", depth: int = 6) -> RunConfig:
+def _small(
+    kind: str, name: str, qtype: str = "rvq", depth: int = 6, iters: int = 5200
+) -> RunConfig:
     return RunConfig(
         name=name,
         kind=kind,
@@ -295,9 +297,10 @@ def _small(kind: str, name: str, qtype: str = "rvq", depth: int = 6) -> RunConfi
         tat=TATConfig(codes_to_joints=True, pool_queries=8, root_head=True),
         quantizer=QuantizerConfig(type=qtype, depth=depth, codebook_size=512),
         # Sized for at most 60 minutes on the 2-core CPU with --threads 1 (the shipped NEC:
-        # 600 OwO + 2600 TAT steps in 44 minutes; the evaluator ~4x faster per step).
+        # 600 OwO + 5200 TAT steps; the evaluator ~4x faster per step). The ablation rows
+        # in models/nec-rvq6/card.md ran at 2600 (--iters 2600).
         optim=OptimConfig(
-            iters=4000 if kind == "evaluator" else 2600,
+            iters=4000 if kind == "evaluator" else iters,
             batch_size=16,
             lr=5e-4,
             lr_min=5e-5,
@@ -346,12 +349,14 @@ NAMES = {
         GeneratorConfig(dim=384, layers=8, heads=6),
         OptimConfig(iters=50000, batch_size=64, lr=2e-4, lr_min=2e-5, warmup=2000),
     ),
-    "small-owo": lambda: _small("owo", "small-owo"),
-    "small-nec-vq": lambda: _small("nec", "small-nec-vq", "vq", 1),
+    "small-owo": lambda: _small("owo", "small-owo", iters=2600),
+    # The one-codebook rows of Table 1 as shipped: 2600 TAT steps (the RVQ pair's budget
+    # before it was doubled; models/nec-rvq6/card.md).
+    "small-nec-vq": lambda: _small("nec", "small-nec-vq", "vq", 1, 2600),
     "small-zeropad-rvq6": lambda: _small("zeropad", "small-zeropad-rvq6"),
     # The zero-pad baseline with one codebook: T2M-GPT's tokenizer shape (Table 1's first
     # row), variant zeropad-rvq of depth 1.
-    "small-zeropad-vq": lambda: _small("zeropad", "small-zeropad-vq", "vq", 1),
+    "small-zeropad-vq": lambda: _small("zeropad", "small-zeropad-vq", "vq", 1, 2600),
     "small-evaluator": lambda: _evaluator(_small("evaluator", "small-evaluator")),
     "paper-owo": lambda: _paper("owo", "paper-owo"),
     "paper-nec-vq": lambda: _paper("nec", "paper-nec-vq", "vq", 1),

@@ -349,7 +349,7 @@ NAMES = {
         GeneratorConfig(dim=384, layers=8, heads=6),
         OptimConfig(iters=50000, batch_size=64, lr=2e-4, lr_min=2e-5, warmup=2000),
     ),
-    "small-owo": lambda: _small("owo", "small-owo", iters=2600),
+    "small-owo": lambda: _small("owo", "small-owo"),
     # The one-codebook rows of Table 1 as shipped: 2600 TAT steps (the RVQ pair's budget
     # before it was doubled; models/nec-rvq6/card.md).
     "small-nec-vq": lambda: _small("nec", "small-nec-vq", "vq", 1, 2600),

@@ -496,18 +496,27 @@ fn resolve(
         };
         for j in 0..n {
             let parent = clip.parents[j].map_or(DQuat::IDENTITY, |p| frame[p]);
-            frame[j] = if let Some(back) = rigid[j] {
-                world_rotations[t * n + j] * back
+            let local = if let [l] = links[j][..] {
+                // One bone (never rigid): `orient`'s smallest turn, found in the parent's
+                // frame.
+                let local = swing(bone(clip, l.to), parent.inverse() * (at(l.to) - at(j)));
+                frame[j] = parent * local;
+                local
             } else {
-                pairs.clear();
-                pairs.extend(
-                    links[j]
-                        .iter()
-                        .map(|l| (bone(clip, l.to), at(l.to) - at(j), l.direct)),
-                );
-                orient(parent, &pairs, anchors[j])
+                frame[j] = if let Some(back) = rigid[j] {
+                    world_rotations[t * n + j] * back
+                } else {
+                    pairs.clear();
+                    pairs.extend(
+                        links[j]
+                            .iter()
+                            .map(|l| (bone(clip, l.to), at(l.to) - at(j), l.direct)),
+                    );
+                    orient(parent, &pairs, anchors[j])
+                };
+                parent.inverse() * frame[j]
             };
-            clip.rotations[t * n + j] = (parent.inverse() * frame[j]).normalize();
+            clip.rotations[t * n + j] = local.normalize();
             if j > 0 {
                 clip.translations[t * n + j] = clip.offsets[j];
             }

@@ -267,9 +267,9 @@ impl CachedEncoder {
     /// cache file in `cache` (none: no cache).
     #[must_use]
     pub fn open(dir: &Path, threads: usize, cache: Option<&Path>) -> CachedEncoder {
+        // Without a cache folder the encoder's 90 MB are not read for a key.
         let file = cache
-            .zip(encoder_key(dir))
-            .map(|(c, key)| c.join(format!("text-embeddings-{key}.bin")));
+            .and_then(|c| encoder_key(dir).map(|key| c.join(format!("text-embeddings-{key}.bin"))));
         CachedEncoder {
             dir: dir.to_path_buf(),
             threads,

@@ -2,7 +2,7 @@
 # Trains (or resumes) the shipped small models on a dataset folder and exports each
 # finished one to models/NAME: the NEC RVQ-6 tokenizer, the zero-pad baseline (same
 # quantizer, iterations and batch) and the evaluator (each its variant's default), then the
-# rest of the paper's Table 1 at the same batch and their configs' 2600 iterations: NEC with
+# rest of the paper's Table 1 at the same batch and iterations (5200): NEC with
 # one codebook and the zero-pad baseline with one (T2M-GPT's tokenizer shape). Each `train`
 # call stops, checkpointed, after MAX_MINUTES (default 60) of wall time; rerun this script to
 # go on. The generator (models/generator) trains on nec-rvq6's codes afterwards: `python -m

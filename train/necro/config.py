@@ -350,13 +350,12 @@ NAMES = {
         OptimConfig(iters=50000, batch_size=64, lr=2e-4, lr_min=2e-5, warmup=2000),
     ),
     "small-owo": lambda: _small("owo", "small-owo"),
-    # The one-codebook rows of Table 1 as shipped: 2600 TAT steps (the RVQ pair's budget
-    # before it was doubled; models/nec-rvq6/card.md).
-    "small-nec-vq": lambda: _small("nec", "small-nec-vq", "vq", 1, 2600),
+    # The one-codebook rows of Table 1, at the RVQ pair's 5200 TAT steps (earlier 2600).
+    "small-nec-vq": lambda: _small("nec", "small-nec-vq", "vq", 1),
     "small-zeropad-rvq6": lambda: _small("zeropad", "small-zeropad-rvq6"),
     # The zero-pad baseline with one codebook: T2M-GPT's tokenizer shape (Table 1's first
     # row), variant zeropad-rvq of depth 1.
-    "small-zeropad-vq": lambda: _small("zeropad", "small-zeropad-vq", "vq", 1, 2600),
+    "small-zeropad-vq": lambda: _small("zeropad", "small-zeropad-vq", "vq", 1),
     "small-evaluator": lambda: _evaluator(_small("evaluator", "small-evaluator")),
     "paper-owo": lambda: _paper("owo", "paper-owo"),
     "paper-nec-vq": lambda: _paper("nec", "paper-nec-vq", "vq", 1),

@@ -286,9 +286,7 @@ def _pretext(kind: str, owo: OwOConfig) -> OwOConfig:
     return owo
 
 
-def _small(
-    kind: str, name: str, qtype: str = "rvq", depth: int = 6, iters: int = 5200
-) -> RunConfig:
+def _small(kind: str, name: str, qtype: str = "rvq", depth: int = 6) -> RunConfig:
     return RunConfig(
         name=name,
         kind=kind,
@@ -300,7 +298,7 @@ def _small(
         # 600 OwO + 5200 TAT steps; the evaluator ~4x faster per step). The ablation rows
         # in models/nec-rvq6/card.md ran at 2600 (--iters 2600).
         optim=OptimConfig(
-            iters=4000 if kind == "evaluator" else iters,
+            iters=4000 if kind == "evaluator" else 5200,
             batch_size=16,
             lr=5e-4,
             lr_min=5e-5,

@@ -13,10 +13,10 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import tempfile
 from pathlib import Path
 
 import numpy as np
-import onnx
 import torch
 
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
@@ -115,37 +115,24 @@ def export(out: Path) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     tok = st.tokenizer(["left upper arm", "a person walks"], padding=True, return_tensors="pt")
     onnx_path = out / "model.onnx"
-    tmp = out / "model.onnx.tmp"
-    with torch.no_grad():
-        torch.onnx.export(
-            wrapper,
-            (tok["input_ids"], tok["attention_mask"]),
-            str(tmp),
-            input_names=["input_ids", "attention_mask"],
-            output_names=["embedding"],
-            dynamic_axes={
-                "input_ids": {0: "batch", 1: "length"},
-                "attention_mask": {0: "batch", 1: "length"},
-                "embedding": {0: "batch"},
-            },
-            opset_version=17,
-            dynamo=False,
-        )
-    # The weights go beside the graph (model.onnx.data), which ONNX Runtime reads without
-    # parsing them as protobuf: a third of the load time and 70 MB less peak memory.
-    graph = onnx.load(str(tmp))
-    tmp.unlink()
-    (out / WEIGHTS).unlink(missing_ok=True)  # onnx appends to a file already there
-    onnx.save_model(
-        graph,
-        str(tmp),
-        save_as_external_data=True,
-        all_tensors_to_one_file=True,
-        location=WEIGHTS,
-        size_threshold=1024,
-    )
-    (out / WEIGHTS).chmod(0o644)  # onnx makes it private
-    os.replace(tmp, onnx_path)
+    with tempfile.TemporaryDirectory(dir=out) as scratch:
+        plain = Path(scratch) / "model.onnx"
+        with torch.no_grad():
+            torch.onnx.export(
+                wrapper,
+                (tok["input_ids"], tok["attention_mask"]),
+                str(plain),
+                input_names=["input_ids", "attention_mask"],
+                output_names=["embedding"],
+                dynamic_axes={
+                    "input_ids": {0: "batch", 1: "length"},
+                    "attention_mask": {0: "batch", 1: "length"},
+                    "embedding": {0: "batch"},
+                },
+                opset_version=17,
+                dynamo=False,
+            )
+        _fuse(plain, onnx_path)
     # The shipped tokenizer.json truncates at 128 and pads every input to 128; the model
     # runs with max_seq_length (256) and pads to the longest in a batch. Write what the
     # model does, so that the `tokenizers` crate reproduces sentence-transformers.
@@ -181,6 +168,30 @@ def export(out: Path) -> Path:
     }
     (out / "model.json").write_text(json.dumps(meta, indent=2) + "\n")
     return onnx_path
+
+
+def _fuse(plain: Path, onnx_path: Path) -> None:
+    """Write `plain` to `onnx_path` with ONNX Runtime's graph fusions ("extended": the same
+    kernels on any CPU and on CUDA, e.g. FusedMatMul, BiasGelu) applied, so that a session
+    need not find them on every load (half the load time; the same embeddings, bit for bit),
+    its weights beside the graph (WEIGHTS), which ONNX Runtime reads without parsing them as
+    protobuf (a third of the load time, 70 MB less peak memory)."""
+    import onnxruntime as ort
+
+    tmp = onnx_path.with_suffix(".onnx.tmp")
+    (onnx_path.parent / WEIGHTS).unlink(missing_ok=True)
+    opts = ort.SessionOptions()
+    opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_EXTENDED
+    opts.optimized_model_filepath = str(tmp)
+    opts.add_session_config_entry(
+        "session.optimized_model_external_initializers_file_name", WEIGHTS
+    )
+    opts.add_session_config_entry(
+        "session.optimized_model_external_initializers_min_size_in_bytes", "1024"
+    )
+    ort.InferenceSession(str(plain), opts, providers=["CPUExecutionProvider"])
+    (onnx_path.parent / WEIGHTS).chmod(0o644)
+    os.replace(tmp, onnx_path)
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -1,6 +1,7 @@
 """The exported text encoder (ONNX + tokenizer.json) against sentence-transformers."""
 
 import numpy as np
+import onnx
 import onnxruntime as ort
 import pytest
 from tokenizers import Tokenizer
@@ -30,6 +31,9 @@ def test_onnx_matches_sentence_transformers(exported):
     mask = np.array([e.attention_mask for e in enc], dtype=np.int64)
     assert ids.shape[1] == 256  # truncated to max_seq_length, padded to the longest
     assert (exported / text_encoder.WEIGHTS).stat().st_size > 80e6  # the weights, apart
+    graph = onnx.load(str(exported / "model.onnx"), load_external_data=False).graph
+    fused = {n.op_type for n in graph.node if n.domain == "com.microsoft"}
+    assert {"FusedMatMul", "BiasGelu"} <= fused  # ONNX Runtime's fusions, made at export
     sess = ort.InferenceSession(str(exported / "model.onnx"), providers=["CPUExecutionProvider"])
     got = sess.run(["embedding"], {"input_ids": ids, "attention_mask": mask})[0]
     want = text_encoder.encode(TEXTS)

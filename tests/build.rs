@@ -379,9 +379,10 @@ fn the_subset_rule_gives_every_labelled_skeleton_its_label() {
         "{} of {n} given another subset: {wrong:#?}",
         wrong.len()
     );
-    // Partial rigs (OpenCollar's arm-only poses, a hips-and-legs skeleton) stay `other`.
+    // Partial rigs (OpenCollar's arm-only poses, a hips-and-legs skeleton) stay `other`:
+    // the dev corpus has 7 of them.
     assert!(
-        unknown.len() <= n / 8,
+        unknown.len() <= 7,
         "{} of {n} left other: {unknown:#?}",
         unknown.len()
     );

@@ -244,7 +244,8 @@ pub fn theta_row(c: &Clip, skeleton: &str) -> (Vec<f32>, [f64; 3], String) {
 }
 
 /// The skeleton row of a cleaned clip; its hash covers canonical names, parents and
-/// offsets rounded to 1e-6 (16 hex chars of a sha256).
+/// offsets rounded to 1e-6 (16 hex chars of a sha256). A root's OFFSET is zero in the row
+/// and the hash ([`bone_offsets`]).
 #[must_use]
 pub fn skeleton_row(clip: &Clip, subset: &str, species: &str) -> SkeletonRow {
     let parents: Vec<i32> = clip
@@ -252,12 +253,13 @@ pub fn skeleton_row(clip: &Clip, subset: &str, species: &str) -> SkeletonRow {
         .iter()
         .map(|p| p.map_or(-1, |p| p as i32))
         .collect();
+    let offsets = bone_offsets(clip);
     let mut h = Sha256::new();
     for (j, name) in clip.canonical.iter().enumerate() {
         h.update(name.as_bytes());
         h.update([0]);
         h.update(parents[j].to_le_bytes());
-        for v in clip.offsets[j].to_array() {
+        for v in offsets[j].to_array() {
             h.update(((v * 1e6).round() as i64).to_le_bytes());
         }
     }
@@ -266,8 +268,7 @@ pub fn skeleton_row(clip: &Clip, subset: &str, species: &str) -> SkeletonRow {
         names: clip.names.clone(),
         canonical_names: clip.canonical.clone(),
         parents,
-        offsets: clip
-            .offsets
+        offsets: offsets
             .iter()
             .flat_map(|o| o.to_array().map(|v| v as f32))
             .collect(),
@@ -292,13 +293,25 @@ pub fn skeleton_row(clip: &Clip, subset: &str, species: &str) -> SkeletonRow {
 #[must_use]
 pub fn proportions(clip: &Clip) -> String {
     let mut h = Sha256::new();
-    for (j, name) in clip.canonical.iter().enumerate() {
+    for (j, (name, offset)) in clip.canonical.iter().zip(bone_offsets(clip)).enumerate() {
         h.update(name.as_bytes());
         h.update([0]);
         h.update(clip.parents[j].map_or(-1, |p| p as i64).to_le_bytes());
-        h.update(((clip.offsets[j].length() * 1e4).round() as i64).to_le_bytes());
+        h.update(((offset.length() * 1e4).round() as i64).to_le_bytes());
     }
     hex(&h.finalize()[..8])
+}
+
+/// The clip's offsets with a root's set to zero: its position channels replace its OFFSET
+/// (CONTRACTS.md, BVH semantics) and Theta holds its path (the start position too), so it
+/// says where a file put the rig, not what the rig is. Two files of one rig that differ
+/// only there (the MANN dog captures do) are one skeleton.
+fn bone_offsets(clip: &Clip) -> Vec<DVec3> {
+    clip.offsets
+        .iter()
+        .zip(&clip.parents)
+        .map(|(o, p)| if p.is_some() { *o } else { DVec3::ZERO })
+        .collect()
 }
 
 /// The subset (and species, where it follows) of a cleaned skeleton that no label names,
@@ -417,6 +430,14 @@ mod tests {
         let mut longer = own.clone();
         longer.offsets[3] *= 1.1;
         assert_ne!(proportions(&longer), proportions(&own));
+        // Where a file puts the rig (the root's OFFSET) is not part of what the rig is.
+        let mut moved = own.clone();
+        moved.offsets[0] += DVec3::new(1.1, 0.6, 4.4);
+        assert_eq!(proportions(&moved), proportions(&own));
+        let (row, moved_row) = (skeleton_row(&own, "", ""), skeleton_row(&moved, "", ""));
+        assert_eq!(row.skeleton, moved_row.skeleton);
+        assert_eq!(moved_row.offsets[..3], [0.0; 3]);
+        assert_ne!(row.skeleton, skeleton_row(&longer, "", "").skeleton);
     }
 
     #[test]

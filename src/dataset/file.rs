@@ -245,7 +245,7 @@ pub fn theta_row(c: &Clip, skeleton: &str) -> (Vec<f32>, [f64; 3], String) {
 
 /// The skeleton row of a cleaned clip; its hash covers canonical names, parents and
 /// offsets rounded to 1e-6 (16 hex chars of a sha256). A root's OFFSET is zero in the row
-/// and the hash ([`bone_offsets`]).
+/// and the hash (`bone_offsets`).
 #[must_use]
 pub fn skeleton_row(clip: &Clip, subset: &str, species: &str) -> SkeletonRow {
     let parents: Vec<i32> = clip

@@ -173,7 +173,7 @@ def export(out: Path) -> Path:
 def _fuse(plain: Path, onnx_path: Path) -> None:
     """Write `plain` to `onnx_path` with ONNX Runtime's graph fusions ("extended": the same
     kernels on any CPU and on CUDA, e.g. FusedMatMul, BiasGelu) applied, so that a session
-    need not find them on every load (half the load time; the same embeddings, bit for bit),
+    need not find them on every load (the load 30-55% shorter; the same embeddings, bit for bit),
     its weights beside the graph (WEIGHTS), which ONNX Runtime reads without parsing them as
     protobuf (a third of the load time, 70 MB less peak memory)."""
     import onnxruntime as ort

@@ -684,6 +684,7 @@ fn eval_splits_seen_and_unseen_and_sources_and_a_refused_clip_blanks_nothing() {
         "mpjpe_w64",
         "mpjpe_nt",
         "geodist_deg",
+        "accel_error",
     ] {
         assert!(human[k].as_f64().unwrap() > 0.0, "{k}: {human}");
     }

@@ -485,7 +485,7 @@ pub fn ground_truth_metrics(
 
 fn null_metrics(entry: &mut SubsetMetrics, note: &str) {
     (entry.mpjpe, entry.mpjpe_nt, entry.geodist_deg) = (None, None, None);
-    (entry.mpjpe_per_clip, entry.mpjpe_w64) = (None, None);
+    (entry.mpjpe_per_clip, entry.mpjpe_w64, entry.accel_error) = (None, None, None);
     entry.ci95 = Ci95::default();
     entry.repeats = 0;
     text_null(entry, note);
@@ -509,19 +509,21 @@ fn motion_entry(entry: &mut SubsetMetrics, errors: &[MotionErrors]) {
         let v: Vec<f64> = errors.iter().map(f).collect();
         mean_ci95(&v).1
     };
-    let metric: [Metric; 4] = [
+    let metric: [Metric; 5] = [
         |e| e.mpjpe,
         |e| e.mpjpe_nt,
         |e| e.geodist_deg,
         |e| e.mpjpe_w64,
+        |e| e.accel_error,
     ];
-    let [mpjpe, mpjpe_nt, geodist, w64] = metric.map(|f| (Some(weighted(f)), Some(half(f))));
+    let [mpjpe, mpjpe_nt, geodist, w64, accel] = metric.map(|f| (Some(weighted(f)), Some(half(f))));
     let per_clip: Vec<f64> = errors.iter().map(|e| e.mpjpe).collect();
     entry.mpjpe_per_clip = Some(mean_ci95(&per_clip).0);
     (entry.mpjpe_w64, entry.ci95.mpjpe_w64) = w64;
     (entry.mpjpe, entry.ci95.mpjpe) = mpjpe;
     (entry.mpjpe_nt, entry.ci95.mpjpe_nt) = mpjpe_nt;
     (entry.geodist_deg, entry.ci95.geodist_deg) = geodist;
+    (entry.accel_error, entry.ci95.accel_error) = accel;
 }
 
 pub fn embedding_entry(

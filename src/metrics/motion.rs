@@ -23,6 +23,11 @@ pub struct MotionErrors {
     /// shorter), the prediction's root restarting where the truth's is at each window's
     /// first frame: the error without the drift of integrating a whole clip.
     pub mpjpe_w64: f64,
+    /// Mean acceleration error: the length of the difference between the two joint
+    /// positions' second differences (`p[t+1] - 2 p[t] + p[t-1]`, skeleton units per
+    /// frame squared) over the inner frames: how much more (or less) the prediction
+    /// shakes than the truth. 0 for clips of fewer than 3 frames.
+    pub accel_error: f64,
     /// Frames x joints the means are over.
     pub count: usize,
 }
@@ -100,13 +105,28 @@ pub fn motion_errors(
         .map(|(a, b)| geodesic_deg(*a, b))
         .sum::<f64>()
         / count as f64;
+    let pred_at = at(pred, true);
     MotionErrors {
-        mpjpe: mean(&truth_at, &at(pred, true)),
+        mpjpe: mean(&truth_at, &pred_at),
         mpjpe_nt: mean(&at(truth, false), &at(pred, false)),
         geodist_deg: geodist,
         mpjpe_w64: mean(&truth_at, &windowed),
+        accel_error: accel_error(&truth_at, &pred_at, j),
         count,
     }
+}
+
+/// [`MotionErrors::accel_error`] of positions laid out frame by frame, `joints` a frame.
+fn accel_error(truth: &[DVec3], pred: &[DVec3], joints: usize) -> f64 {
+    let second = |p: &[DVec3], k: usize| p[k + 2 * joints] - 2.0 * p[k + joints] + p[k];
+    let inner = truth.len().saturating_sub(2 * joints);
+    if inner == 0 {
+        return 0.0;
+    }
+    (0..inner)
+        .map(|k| (second(pred, k) - second(truth, k)).length())
+        .sum::<f64>()
+        / inner as f64
 }
 
 #[cfg(test)]
@@ -132,6 +152,26 @@ mod tests {
             "{}",
             e.mpjpe_w64
         );
+    }
+
+    #[test]
+    fn the_acceleration_error_counts_shaking_not_drift() {
+        let frames = 10;
+        let id = DQuat::IDENTITY;
+        let (parents, offsets) = ([None, Some(0)], [DVec3::ZERO, DVec3::Y]);
+        let truth = chain(&vec![id; 2 * frames], &vec![DVec3::ZERO; frames]);
+        let drift: Vec<DVec3> = (0..frames).map(|t| t as f64 * DVec3::X).collect();
+        let drifting = chain(&vec![id; 2 * frames], &drift);
+        let e = motion_errors(&parents, &offsets, &truth, &drifting);
+        assert!(e.mpjpe > 4.0 && e.accel_error < 1e-9, "{e:?}");
+        // Both joints a tenth to one side, then to the other: second differences of 0.4.
+        let side: Vec<DVec3> = (0..frames)
+            .map(|t| if t % 2 == 0 { 0.1 } else { -0.1 } * DVec3::X)
+            .collect();
+        let shaking = chain(&vec![id; 2 * frames], &side);
+        let e = motion_errors(&parents, &offsets, &truth, &shaking);
+        assert!((e.accel_error - 0.4).abs() < 1e-6, "{e:?}");
+        assert!(motion_errors(&parents, &offsets, &truth, &truth).accel_error < 1e-12);
     }
 
     /// A 2-joint chain (root + a bone of length 1 along y), `frames` frames.

@@ -93,6 +93,10 @@ pub struct SubsetMetrics {
     pub mpjpe_nt: Option<f64>,
     #[serde(default)]
     pub geodist_deg: Option<f64>,
+    /// The acceleration error (`metrics::motion::MotionErrors::accel_error`), diameter
+    /// units per frame squared.
+    #[serde(default)]
+    pub accel_error: Option<f64>,
     /// R-Precision@1, @2, @3.
     #[serde(default)]
     pub r_precision: Option<[f64; 3]>,
@@ -154,6 +158,8 @@ pub struct Ci95 {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub geodist_deg: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub accel_error: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub diversity: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub r_precision: Option<[f64; 3]>,
@@ -192,7 +198,8 @@ impl ModelMetrics {
 
 /// The metrics as a table, `md` or `csv`: one row per group of clips (subset, then source)
 /// and model (the ground truth first, where there is one), with the clips each model took
-/// of the group's, MPJPE (pooled, per clip, on 64-frame windows), MPJPE-NT, GeoDist, R@1,
+/// of the group's, MPJPE (pooled, per clip, on 64-frame windows), MPJPE-NT, GeoDist, the
+/// acceleration error, R@1,
 /// R@3, FID, matching score, diversity, multimodality and, where another model refused
 /// some of its clips, MPJPE on the clips all models took (and their count); a column with
 /// no figure in any row is left out.
@@ -214,6 +221,7 @@ pub fn table(metrics: &MetricsFile, format: &str) -> String {
         "w64",
         "MPJPE-NT",
         "GeoDist",
+        "accel",
         "R@1",
         "R@3",
         "FID",
@@ -252,6 +260,7 @@ pub fn table(metrics: &MetricsFile, format: &str) -> String {
                 num(e.mpjpe_w64, 4),
                 num(e.mpjpe_nt, 4),
                 num(e.geodist_deg, 2),
+                num(e.accel_error, 4),
                 num(r(0), 3),
                 num(r(2), 3),
                 num(e.fid, 3),
@@ -309,6 +318,7 @@ fn gated(s: &SubsetMetrics) -> Vec<Gated> {
         ("mpjpe_w64", s.mpjpe_w64),
         ("mpjpe_nt", s.mpjpe_nt),
         ("geodist_deg", s.geodist_deg),
+        ("accel_error", s.accel_error),
         ("fid", s.fid),
         ("matching_score", s.matching_score),
     ]

@@ -158,6 +158,10 @@ class LossConfig:
     theta: float = 1.0
     positions: float = 1.0
     commitment: float = 1.0  # times quantizer.commitment's beta
+    # FK positions' frame-to-frame differences (T2M-GPT's velocity loss); 0: off. The
+    # decoder repeats each step's features `stride` times, and without it the decoded
+    # joints shake with the downsampling's period (models/nec-rvq6/card.md).
+    velocity: float = 0.0
 
 
 @dataclass
@@ -395,6 +399,9 @@ NAMES["small-nec-rvq6-balanced-restpose"] = lambda: _ablation(
 )
 NAMES["small-nec-rvq6-owoaug"] = lambda: _ablation(
     "small-nec-rvq6-owoaug", lambda c: setattr(c, "owo_augment", 0.5)
+)
+NAMES["small-nec-rvq6-velocity"] = lambda: _ablation(
+    "small-nec-rvq6-velocity", lambda c: setattr(c.loss, "velocity", 10.0)
 )
 NAMES["small-nec-rvq6-bones"] = lambda: _ablation(
     "small-nec-rvq6-bones", lambda c: setattr(c, "bone_jitter", 0.2)

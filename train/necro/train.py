@@ -55,6 +55,12 @@ def jitter_bones(offsets: torch.Tensor, jitter: float) -> torch.Tensor:
     return offsets * k.unsqueeze(-1)
 
 
+def velocity_loss(pos: torch.Tensor, ref: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Mean squared error of the frame-to-frame steps of joint positions (B, T, J, 3):
+    shaking counts, a constant offset does not."""
+    return masked_mse(pos.diff(dim=1), ref.diff(dim=1), mask)
+
+
 class TokenizerLoss(nn.Module):
     """NEC or zero-pad model; forward(batch) -> Theta, FK-position and commitment losses.
     Rest-pose randomization (paper appendix eqs 1-4) on a fraction of the training windows."""
@@ -81,9 +87,13 @@ class TokenizerLoss(nn.Module):
         pos, _ = forward_kinematics(out, skel["parents"], skel["offsets"])
         ref, _ = forward_kinematics(theta, skel["parents"], skel["offsets"])
         w, scale = self.cfg.loss, THETA_SCALE.to(theta)
+        velocity = {}
+        if w.velocity > 0:
+            velocity["velocity"] = w.velocity * velocity_loss(pos, ref, skel["mask"])
         return {
             "theta": w.theta * masked_mse(out * scale, theta * scale, skel["mask"]),
             "positions": w.positions * masked_mse(pos, ref, skel["mask"]),
+            **velocity,
             "commit": w.commitment * self.cfg.quantizer.commitment * commit,
             # Code usage per RVQ stage: stage 1 as before, then one entry per later stage.
             "_perplexity": ppl[0].detach(),

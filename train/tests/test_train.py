@@ -154,6 +154,19 @@ def test_max_minutes_pauses_with_a_checkpoint(data_dir, name_cache, tmp_path):
     assert state["stage"] == "main" and 0 < state["step"] < 500
 
 
+def test_the_velocity_loss_counts_shaking_not_an_offset(data_dir, name_cache, tmp_path):
+    ref = torch.randn(2, 8, 5, 3)
+    mask = torch.ones(2, 5, dtype=torch.bool)
+    assert T.velocity_loss(ref + 0.3, ref, mask) < 1e-12
+    # Every joint 0.1 to one side, then to the other: steps of 0.2 in one of 3 coordinates.
+    side = torch.tensor([0.1, -0.1] * 4).view(1, 8, 1, 1) * torch.tensor([1.0, 0, 0])
+    assert torch.isclose(T.velocity_loss(ref + side, ref, mask), torch.tensor(0.04 / 3))
+    cfg = tiny("nec", iters=2, owo_iters=1)
+    cfg.loss.velocity = 10.0
+    state = T.train(cfg, data_dir, seeded(tmp_path / "run", name_cache))
+    assert all(r["velocity"] > 0 for r in state["history"]["main"])
+
+
 def test_bone_jitter_scales_each_bone_within_its_bounds():
     torch.manual_seed(0)
     offsets = torch.randn(4, 30, 3)

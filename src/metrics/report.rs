@@ -199,10 +199,9 @@ impl ModelMetrics {
 /// The metrics as a table, `md` or `csv`: one row per group of clips (subset, then source)
 /// and model (the ground truth first, where there is one), with the clips each model took
 /// of the group's, MPJPE (pooled, per clip, on 64-frame windows), MPJPE-NT, GeoDist, the
-/// acceleration error, R@1,
-/// R@3, FID, matching score, diversity, multimodality and, where another model refused
-/// some of its clips, MPJPE on the clips all models took (and their count); a column with
-/// no figure in any row is left out.
+/// acceleration error, R@1, R@3, FID, matching score, diversity, multimodality and, where
+/// another model refused some of its clips, MPJPE on the clips all models took (and their
+/// count); a column with no figure in any row is left out.
 #[must_use]
 pub fn table(metrics: &MetricsFile, format: &str) -> String {
     let mut groups: Vec<String> = metrics

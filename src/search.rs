@@ -69,6 +69,9 @@ pub struct Hit {
     pub species: String,
 }
 
+/// How much Theta (bytes) [`Index::open`] reads before embedding it.
+const INDEX_BATCH_BYTES: usize = 1 << 30;
+
 /// The key an index of `data` by `evaluator` must have.
 fn index_key(data: &Path, evaluator: &Evaluator) -> Result<String, SearchError> {
     use sha2::{Digest, Sha256};
@@ -91,10 +94,24 @@ impl Index {
         text: &mut TextEncoder,
         progress: &dyn Progress,
     ) -> Result<Index, SearchError> {
+        Index::open_batched(data, evaluator, text, progress, INDEX_BATCH_BYTES)
+    }
+
+    /// [`Index::open`], building the index from shards read until their Theta fills
+    /// `batch_bytes` (then embedded, sorted by id as `uvu eval` batches them): memory
+    /// stays bounded at any dataset size.
+    pub fn open_batched(
+        data: &Path,
+        evaluator: &mut Evaluator,
+        text: &mut TextEncoder,
+        progress: &dyn Progress,
+        batch_bytes: usize,
+    ) -> Result<Index, SearchError> {
         let key = index_key(data, evaluator)?;
+        let paths = motion_shards(data)?;
         let mut meta = Vec::new();
-        for shard in motion_shards(data)? {
-            meta.extend(shards::read_motion_metadata(&shard)?);
+        for shard in &paths {
+            meta.extend(shards::read_motion_metadata(shard)?);
         }
         let path = data.join(INDEX_FILE);
         let name = evaluator.info.name.clone();
@@ -108,22 +125,27 @@ impl Index {
         let mut by_id: HashMap<String, Vec<f32>> = if fresh {
             stored.into_iter().map(|r| (r.id, r.embedding)).collect()
         } else {
-            let set = EvalSet::load(data, "all", text)?;
-            progress.set_total(set.clips.len() as u64);
-            let thetas: Vec<_> = set.clips.iter().map(|c| Some(&c.theta)).collect();
-            let vectors = embed_motions(evaluator, &set, &thetas)?;
-            progress.advance(set.clips.len() as u64);
-            let rows: Vec<IndexRow> = set
-                .clips
-                .iter()
-                .zip(vectors)
-                .map(|(c, v)| IndexRow {
-                    id: c.id.clone(),
+            let mut set = EvalSet::skeletons(data, text)?;
+            progress.set_total(meta.len() as u64);
+            let mut rows: Vec<IndexRow> = Vec::with_capacity(meta.len());
+            for (i, shard) in paths.iter().enumerate() {
+                set.read_clips(shard, "all")?;
+                let bytes: usize = set.clips.iter().map(|c| c.theta.values.len() * 4).sum();
+                if bytes < batch_bytes && i + 1 < paths.len() {
+                    continue;
+                }
+                set.clips.sort_by(|a, b| a.id.cmp(&b.id));
+                let thetas: Vec<_> = set.clips.iter().map(|c| Some(&c.theta)).collect();
+                let vectors = embed_motions(evaluator, &set, &thetas, &|n| {
+                    progress.advance(n as u64);
+                })?;
+                rows.extend(set.clips.drain(..).zip(vectors).map(|(c, v)| IndexRow {
+                    id: c.id,
                     evaluator: name.clone(),
                     key: key.clone(),
                     embedding: v.unwrap_or_default(),
-                })
-                .collect();
+                }));
+            }
             shards::write_index(&path, &rows)?;
             rows.into_iter().map(|r| (r.id, r.embedding)).collect()
         };

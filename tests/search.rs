@@ -131,3 +131,79 @@ fn recall_counts_own_clips_and_captions() {
         .collect();
     assert!(own[0] >= 0.5 && own[1] == 1.0 && own[2] == 1.0, "{r}");
 }
+
+/// Counts the clips reported done.
+struct Counted(std::sync::atomic::AtomicU64);
+
+impl uvu::progress::Progress for Counted {
+    fn set_total(&self, _: u64) {}
+    fn advance(&self, n: u64) {
+        self.0.fetch_add(n, std::sync::atomic::Ordering::Relaxed);
+    }
+}
+
+#[test]
+fn an_index_built_a_shard_at_a_time_is_the_index_built_at_once() {
+    use uvu::model::text::{self, TextEncoder};
+    use uvu::model::{Evaluator, tokenizer::default_model};
+    use uvu::search::Index;
+    // Two builds merged: a dataset of two motion shards.
+    let dir = tempfile::tempdir().unwrap();
+    let merged = dir.path().join("merged");
+    let mut merge = Command::new(env!("CARGO_BIN_EXE_uvu"));
+    merge.arg("merge");
+    let parts: [&[&str]; 2] = [
+        &["cmu_02_01_walk.bvh"],
+        &[
+            "cmu_07_12_brisk_walk.bvh",
+            "labrador_walkrun_007_first120.bvh",
+        ],
+    ];
+    for (i, files) in parts.into_iter().enumerate() {
+        let input = dir.path().join(format!("input-{i}"));
+        std::fs::create_dir(&input).unwrap();
+        for f in files {
+            std::fs::copy(Path::new(ROOT).join("samples").join(f), input.join(f)).unwrap();
+        }
+        let out = dir.path().join(format!("data-{i}"));
+        let pipeline = format!("{ROOT}/pipelines/bvh.toml");
+        uvu(&[
+            "build",
+            "--source",
+            "bvh",
+            "--input",
+            input.to_str().unwrap(),
+            "--pipeline",
+            &pipeline,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        merge.arg("--data").arg(out);
+    }
+    assert!(merge.arg("--out").arg(&merged).status().unwrap().success());
+    assert_eq!(uvu::dataset::motion_shards(&merged).unwrap().len(), 2);
+    let mut evaluator = Evaluator::load(&default_model("evaluator").unwrap().dir, 1).unwrap();
+    let mut text = TextEncoder::load(&text::default_dir(), 1).unwrap();
+    let mut open = |batch_bytes| {
+        let _ = std::fs::remove_file(merged.join("search-index.parquet"));
+        let done = Counted(0.into());
+        let index =
+            Index::open_batched(&merged, &mut evaluator, &mut text, &done, batch_bytes).unwrap();
+        assert!(index.built);
+        (index, done.0.into_inner())
+    };
+    let (at_once, counted) = open(usize::MAX);
+    assert_eq!(counted, 3);
+    // One byte: each shard is embedded on its own.
+    let (by_shard, counted) = open(1);
+    assert_eq!(counted, 3);
+    assert_eq!(by_shard.clips.len(), 3);
+    for clip in &at_once.clips {
+        assert_eq!(
+            by_shard.embedding(&clip.id),
+            Some(&clip.embedding[..]),
+            "{}",
+            clip.id
+        );
+    }
+}

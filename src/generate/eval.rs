@@ -86,8 +86,8 @@ pub fn generation_metrics(
     for (&i, e) in captioned.iter().zip(evaluator.embed_texts(&drawn)?) {
         texts[i] = vec![e];
     }
-    let real = embed_motions(evaluator, test, &every(test))?;
-    let train_real = embed_motions(evaluator, train, &every(train))?;
+    let real = embed_motions(evaluator, test, &every(test), &|_| {})?;
+    let train_real = embed_motions(evaluator, train, &every(train), &|_| {})?;
 
     let started = std::time::Instant::now();
     let (r, max) = (

@@ -75,54 +75,24 @@ pub struct EvalSet {
 impl EvalSet {
     /// The clips of `split` (`all`: every clip) of the dataset in `data`, sorted by id.
     pub fn load(data: &Path, split: &str, text: &mut TextEncoder) -> Result<EvalSet, EvalError> {
-        let skeletons = shards::read_skeletons(&data.join("skeletons.parquet"))?;
-        let index: HashMap<&str, usize> = skeletons
-            .iter()
-            .enumerate()
-            .map(|(i, s)| (s.skeleton.as_str(), i))
-            .collect();
-        let mut clips = Vec::new();
+        let mut set = EvalSet::skeletons(data, text)?;
         for path in motion_shards(data)? {
-            for row in shards::read_motions(&path)? {
-                if split != "all" && row.split != split {
-                    continue;
-                }
-                let skeleton = *index.get(row.skeleton.as_str()).ok_or_else(|| {
-                    EvalError::Invalid(format!(
-                        "{}: clip {}: skeleton {} is not in skeletons.parquet",
-                        path.display(),
-                        row.id,
-                        row.skeleton
-                    ))
-                })?;
-                let joints = skeletons[skeleton].parents.len();
-                clips.push(EvalClip {
-                    theta: Theta {
-                        frames: row.frames as usize,
-                        joints,
-                        values: row.theta,
-                        start_position: DVec3::from_array(row.start_position),
-                    },
-                    source: match row.corpus {
-                        Some(c) => format!("{}/{c}", row.source),
-                        None => row.source,
-                    },
-                    id: row.id,
-                    subset: row.subset,
-                    skeleton,
-                    texts: row.texts,
-                    augmented_from: row.augmented_from,
-                    augmentation: row.augmentation,
-                });
-            }
+            set.read_clips(&path, split)?;
         }
-        if clips.is_empty() {
+        if set.clips.is_empty() {
             return Err(EvalError::Invalid(format!(
                 "{}: no clips in split {split:?}",
                 data.display()
             )));
         }
-        clips.sort_by(|a, b| a.id.cmp(&b.id));
+        set.clips.sort_by(|a, b| a.id.cmp(&b.id));
+        Ok(set)
+    }
+
+    /// The skeletons of the dataset in `data` and the models' inputs for them, no clips:
+    /// [`EvalSet::read_clips`] adds them a shard at a time.
+    pub fn skeletons(data: &Path, text: &mut TextEncoder) -> Result<EvalSet, EvalError> {
+        let skeletons = shards::read_skeletons(&data.join("skeletons.parquet"))?;
         // The build's name embeddings where it wrote them, else the text encoder's now.
         let has = |s: &SkeletonRow| s.name_embeddings.len() == s.canonical_names.len() * DIM;
         let names = skeletons
@@ -141,10 +111,53 @@ impl EvalSet {
             })
             .collect();
         Ok(EvalSet {
-            clips,
+            clips: Vec::new(),
             skeletons,
             inputs,
         })
+    }
+
+    /// Appends the clips of `split` (`all`: every clip) in the motion shard `path`.
+    pub fn read_clips(&mut self, path: &Path, split: &str) -> Result<(), EvalError> {
+        let index: HashMap<&str, usize> = self
+            .skeletons
+            .iter()
+            .enumerate()
+            .map(|(i, s)| (s.skeleton.as_str(), i))
+            .collect();
+        for row in shards::read_motions(path)? {
+            if split != "all" && row.split != split {
+                continue;
+            }
+            let skeleton = *index.get(row.skeleton.as_str()).ok_or_else(|| {
+                EvalError::Invalid(format!(
+                    "{}: clip {}: skeleton {} is not in skeletons.parquet",
+                    path.display(),
+                    row.id,
+                    row.skeleton
+                ))
+            })?;
+            let joints = self.skeletons[skeleton].parents.len();
+            self.clips.push(EvalClip {
+                theta: Theta {
+                    frames: row.frames as usize,
+                    joints,
+                    values: row.theta,
+                    start_position: DVec3::from_array(row.start_position),
+                },
+                source: match row.corpus {
+                    Some(c) => format!("{}/{c}", row.source),
+                    None => row.source,
+                },
+                id: row.id,
+                subset: row.subset,
+                skeleton,
+                texts: row.texts,
+                augmented_from: row.augmented_from,
+                augmentation: row.augmentation,
+            });
+        }
+        Ok(())
     }
 
     /// Each subset's name and clip indices, by name.
@@ -272,11 +285,13 @@ fn reconstruct_batch(
         .collect())
 }
 
-/// Evaluator embeddings of each clip's Theta (`thetas[i]` for clip i; None: skipped).
+/// Evaluator embeddings of each clip's Theta (`thetas[i]` for clip i; None: skipped);
+/// `progress` is called with the clips of each batch done.
 pub fn embed_motions(
     evaluator: &mut Evaluator,
     set: &EvalSet,
     thetas: &[Option<&Theta>],
+    progress: &dyn Fn(usize),
 ) -> Result<Vec<Option<Vec<f32>>>, ModelError> {
     let mut out: Vec<Option<Vec<f32>>> = vec![None; set.clips.len()];
     for batch in set.batches(|c| c.theta.frames) {
@@ -294,6 +309,7 @@ pub fn embed_motions(
         for (&i, v) in batch.iter().zip(vectors) {
             out[i] = Some(v);
         }
+        progress(batch.len());
     }
     Ok(out)
 }
@@ -315,7 +331,7 @@ impl EvaluatorSpace<'_> {
         set: &EvalSet,
     ) -> Result<EvaluatorSpace<'a>, ModelError> {
         let truths: Vec<Option<&Theta>> = set.clips.iter().map(|c| Some(&c.theta)).collect();
-        let real = embed_motions(evaluator, set, &truths)?;
+        let real = embed_motions(evaluator, set, &truths, &|_| {})?;
         let minilm = text::embed_all(text, set.clips.iter().flat_map(|c| c.texts.clone()))?;
         let mut texts = Vec::with_capacity(set.clips.len());
         for c in &set.clips {
@@ -370,7 +386,7 @@ pub fn model_metrics(
     let generated = match space {
         Some(s) => {
             let refs: Vec<Option<&Theta>> = recon.iter().map(Option::as_ref).collect();
-            Some(embed_motions(s.evaluator, set, &refs)?)
+            Some(embed_motions(s.evaluator, set, &refs, &|_| {})?)
         }
         None => None,
     };

@@ -473,8 +473,10 @@ fn eval_transfer_scores_every_topology_variant() {
         .count();
     assert!(variants >= clips, "{variants} variants of {clips} clips");
     assert_eq!(t["pairs"], variants, "{t}");
-    let e = t["mpjpe_shared"].as_f64().unwrap();
-    assert!(e.is_finite() && e > 0.0, "{t}");
+    for key in ["mpjpe_shared", "accel_shared"] {
+        let e = t[key].as_f64().unwrap();
+        assert!(e.is_finite() && e > 0.0, "{key}: {t}");
+    }
     let r = &t["distance_pearson_r"];
     assert!(
         r.is_null() || r.as_f64().unwrap().abs() <= 1.0 + 1e-12,
@@ -708,6 +710,7 @@ fn eval_splits_seen_and_unseen_and_sources_and_a_refused_clip_blanks_nothing() {
     let common = &nec["subsets"]["human"]["common"];
     assert_eq!(common["clips"], walks);
     assert!(common["mpjpe"].as_f64().unwrap() > 0.0);
+    assert!(common["accel_error"].as_f64().unwrap() > 0.0);
     assert!(zp["subsets"]["human"].get("common").is_none());
 }
 

@@ -445,6 +445,7 @@ pub fn model_metrics(
                 mpjpe_w64: c.mpjpe_w64,
                 mpjpe_nt: c.mpjpe_nt,
                 geodist_deg: c.geodist_deg,
+                accel_error: c.accel_error,
             });
         }
         match (space.as_ref(), generated.as_ref()) {
@@ -654,7 +655,7 @@ pub fn transfer_metrics(
         .map(|(i, c)| (c.id.as_str(), i))
         .collect();
     let r = model.downsample();
-    let mut errors = Vec::new();
+    let (mut errors, mut accels) = (Vec::new(), Vec::new());
     let mut pairs = Vec::new();
     let mut skipped = 0;
     for v in &aug.clips {
@@ -697,14 +698,15 @@ pub fn transfer_metrics(
         let a = metrics::positions(&parents, &offsets, &v.theta, start, true);
         let b = metrics::positions(&parents, &offsets, &pred, start, true);
         let j = v.theta.joints;
-        let (mut sum, mut count) = (0.0, 0usize);
-        for t in 0..v.theta.frames {
-            for &k in &shared {
-                sum += a[t * j + k].distance(b[t * j + k]);
-                count += 1;
-            }
-        }
-        errors.push(sum / count.max(1) as f64);
+        let on_shared = |p: &[DVec3]| -> Vec<DVec3> {
+            (0..v.theta.frames)
+                .flat_map(|t| shared.iter().map(move |&k| p[t * j + k]))
+                .collect()
+        };
+        let (a, b) = (on_shared(&a), on_shared(&b));
+        let distances: f64 = a.iter().zip(&b).map(|(x, y)| x.distance(*y)).sum();
+        errors.push(distances / a.len().max(1) as f64);
+        accels.push(metrics::motion::accel_error(&a, &b, shared.len()));
         let again = model.encode(&[&pad_frames(&pred, r)], t_in)?.remove(0);
         pairs.push((codes, again));
     }
@@ -713,6 +715,7 @@ pub fn transfer_metrics(
     } else {
         mean_ci95(&errors)
     };
+    let (accel, accel_half) = mean_ci95(&accels);
     let (mut before, mut after) = (Vec::new(), Vec::new());
     for i in 0..pairs.len() {
         for k in i + 1..pairs.len() {
@@ -727,8 +730,10 @@ pub fn transfer_metrics(
         pairs: errors.len(),
         skipped,
         mpjpe_shared: (!errors.is_empty()).then_some(mean),
+        accel_shared: (!errors.is_empty()).then_some(accel),
         ci95: TransferCi95 {
             mpjpe_shared: Some(half),
+            accel_shared: (!errors.is_empty()).then_some(accel_half),
         },
         distance_pearson_r: pearson(&before, &after),
         distance_pairs: before.len(),

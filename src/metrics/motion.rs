@@ -117,7 +117,7 @@ pub fn motion_errors(
 }
 
 /// [`MotionErrors::accel_error`] of positions laid out frame by frame, `joints` a frame.
-fn accel_error(truth: &[DVec3], pred: &[DVec3], joints: usize) -> f64 {
+pub fn accel_error(truth: &[DVec3], pred: &[DVec3], joints: usize) -> f64 {
     let second = |p: &[DVec3], k: usize| p[k + 2 * joints] - 2.0 * p[k + joints] + p[k];
     let inner = truth.len().saturating_sub(2 * joints);
     if inner == 0 {

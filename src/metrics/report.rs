@@ -137,6 +137,8 @@ pub struct Common {
     pub mpjpe_w64: Option<f64>,
     pub mpjpe_nt: Option<f64>,
     pub geodist_deg: Option<f64>,
+    #[serde(default)]
+    pub accel_error: Option<f64>,
 }
 
 /// A clip a model could not take.
@@ -176,15 +178,21 @@ pub struct TransferMetrics {
     pub skipped: usize,
     /// Mean position error on the joints both skeletons share, diameter units.
     pub mpjpe_shared: Option<f64>,
+    /// The acceleration error on those joints (`metrics::motion::accel_error`), diameter
+    /// units per frame squared.
+    #[serde(default)]
+    pub accel_shared: Option<f64>,
     pub ci95: TransferCi95,
     pub distance_pearson_r: Option<f64>,
     pub distance_pairs: usize,
 }
 
-/// The 95% half-width of [`TransferMetrics::mpjpe_shared`] over pairs.
+/// The 95% half-widths of [`TransferMetrics::mpjpe_shared`] and `accel_shared` over pairs.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct TransferCi95 {
     pub mpjpe_shared: Option<f64>,
+    #[serde(default)]
+    pub accel_shared: Option<f64>,
 }
 
 impl ModelMetrics {
@@ -411,6 +419,7 @@ fn every_gated(m: &ModelMetrics) -> Vec<(String, String, Option<f64>, bool)> {
     if let Some(t) = &m.transfer {
         let group = "transfer".to_string();
         out.push((group.clone(), "mpjpe_shared".into(), t.mpjpe_shared, true));
+        out.push((group.clone(), "accel_shared".into(), t.accel_shared, true));
         out.push((
             group,
             "distance_pearson_r".into(),
@@ -490,7 +499,8 @@ mod tests {
         let v = serde_json::json!({"models": [{"id": "m", "subsets": {"h": {"clips": 2,
             "coverage": {"clips": 2, "of": 2}}}, "sources": {"bvh/a": {"clips": 1,
             "mpjpe_w64": 0.1}}, "transfer": {"pairs": 3, "skipped": 0, "mpjpe_shared": 0.2,
-            "ci95": {"mpjpe_shared": 0.01}, "distance_pearson_r": 0.9, "distance_pairs": 3}}]});
+            "accel_shared": 0.01, "ci95": {"mpjpe_shared": 0.01}, "distance_pearson_r": 0.9,
+            "distance_pairs": 3}}]});
         let base = file(v.clone());
         assert!(check(&base, &base, 0.02).is_empty());
         let mut worse = v;
@@ -498,6 +508,7 @@ mod tests {
         m["subsets"]["h"]["coverage"]["clips"] = 1.into();
         m["sources"]["bvh/a"]["mpjpe_w64"] = 0.2.into();
         m["transfer"]["mpjpe_shared"] = 0.3.into();
+        m["transfer"]["accel_shared"] = 0.02.into();
         m["transfer"]["distance_pearson_r"] = serde_json::Value::Null;
         assert_eq!(
             check(&base, &file(worse), 0.02),
@@ -505,6 +516,7 @@ mod tests {
                 "m h coverage: 1 -> 0.5",
                 "m source bvh/a mpjpe_w64: 0.1 -> 0.2",
                 "m transfer mpjpe_shared: 0.2 -> 0.3",
+                "m transfer accel_shared: 0.01 -> 0.02",
                 "m transfer distance_pearson_r: 0.9 -> null",
             ]
         );

@@ -69,8 +69,8 @@ pub struct Hit {
     pub species: String,
 }
 
-/// How much Theta (bytes) [`Index::open`] reads before embedding it.
-const INDEX_BATCH_BYTES: usize = 1 << 30;
+/// How much Theta (bytes) [`Index::open`] reads before embedding it (the dev corpus' 108 MB fit in one round).
+const INDEX_BATCH_BYTES: usize = 256 << 20;
 
 /// The key an index of `data` by `evaluator` must have.
 fn index_key(data: &Path, evaluator: &Evaluator) -> Result<String, SearchError> {

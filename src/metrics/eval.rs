@@ -92,8 +92,9 @@ impl EvalSet {
     /// The skeletons of the dataset in `data` and the models' inputs for them, no clips:
     /// [`EvalSet::read_clips`] adds them a shard at a time.
     pub fn skeletons(data: &Path, text: &mut TextEncoder) -> Result<EvalSet, EvalError> {
-        let skeletons = shards::read_skeletons(&data.join("skeletons.parquet"))?;
-        // The build's name embeddings where it wrote them, else the text encoder's now.
+        let mut skeletons = shards::read_skeletons(&data.join("skeletons.parquet"))?;
+        // The build's name embeddings where it wrote them (moved into the inputs: the
+        // rows keep none), else the text encoder's now.
         let has = |s: &SkeletonRow| s.name_embeddings.len() == s.canonical_names.len() * DIM;
         let names = skeletons
             .iter()
@@ -101,13 +102,16 @@ impl EvalSet {
             .flat_map(|s| s.canonical_names.clone());
         let embed = text::embed_all(text, names)?;
         let inputs = skeletons
-            .iter()
+            .iter_mut()
             .map(|s| {
-                let mut input = s.input(&embed);
                 if has(s) {
-                    input.name_embeddings.clone_from(&s.name_embeddings);
+                    SkeletonInput {
+                        name_embeddings: std::mem::take(&mut s.name_embeddings),
+                        ..s.input(&HashMap::new())
+                    }
+                } else {
+                    s.input(&embed)
                 }
-                input
             })
             .collect();
         Ok(EvalSet {

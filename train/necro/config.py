@@ -400,8 +400,16 @@ NAMES["small-nec-rvq6-balanced-restpose"] = lambda: _ablation(
 NAMES["small-nec-rvq6-owoaug"] = lambda: _ablation(
     "small-nec-rvq6-owoaug", lambda c: setattr(c, "owo_augment", 0.5)
 )
-NAMES["small-nec-rvq6-velocity"] = lambda: _ablation(
-    "small-nec-rvq6-velocity", lambda c: setattr(c.loss, "velocity", 10.0)
+def _velocity(cfg: RunConfig) -> RunConfig:
+    """The loss with T2M-GPT's velocity term at weight 10 (about a tenth of it at step 500)."""
+    cfg.loss.velocity = 10.0
+    return cfg
+
+
+NAMES["small-nec-rvq6-velocity"] = lambda: _velocity(_small("nec", "small-nec-rvq6-velocity"))
+# The zero-pad baseline with the same velocity loss: its row beside NEC's.
+NAMES["small-zeropad-rvq6-velocity"] = lambda: _velocity(
+    _small("zeropad", "small-zeropad-rvq6-velocity")
 )
 NAMES["small-nec-rvq6-bones"] = lambda: _ablation(
     "small-nec-rvq6-bones", lambda c: setattr(c, "bone_jitter", 0.2)

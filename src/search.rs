@@ -69,7 +69,8 @@ pub struct Hit {
     pub species: String,
 }
 
-/// How much Theta (bytes) [`Index::open`] reads before embedding it (the dev corpus' 108 MB fit in one round).
+/// How much Theta (bytes) [`Index::open`] reads before embedding it (the dev corpus' 108
+/// MB fit in one round).
 const INDEX_BATCH_BYTES: usize = 256 << 20;
 
 /// The key an index of `data` by `evaluator` must have.
@@ -98,8 +99,8 @@ impl Index {
     }
 
     /// [`Index::open`], building the index from shards read until their Theta fills
-    /// `batch_bytes` (then embedded, sorted by id as `uvu eval` batches them): memory
-    /// stays bounded at any dataset size.
+    /// `batch_bytes` (then embedded, sorted by id as `uvu eval` batches them): the Theta
+    /// in memory stays bounded at any dataset size.
     pub fn open_batched(
         data: &Path,
         evaluator: &mut Evaluator,

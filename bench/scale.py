@@ -84,7 +84,12 @@ def run(args: list[str], uvu: pathlib.Path = UVU, cwd: pathlib.Path | None = Non
         err.seek(0)
         if os.waitstatus_to_exitcode(status) != 0:
             sys.exit(f"uvu {' '.join(args)} failed:\n{err.read()}")
-        return json.loads(out.read()), wall, usage.ru_maxrss / 1024
+        summary = json.loads(out.read())
+        # A build that did less work (e.g. a baseline without ONNX Runtime: no name
+        # embeddings) would time less; say so beside its figures.
+        for warning in summary.get("warnings", []):
+            print(f"warning ({uvu}): {warning.splitlines()[0]}", file=sys.stderr)
+        return summary, wall, usage.ru_maxrss / 1024
 
 
 def same_dataset(a: pathlib.Path, b: pathlib.Path) -> bool:

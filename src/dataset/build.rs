@@ -601,8 +601,11 @@ fn process_chunk(
     progress: &dyn Progress,
 ) -> Vec<FileResult> {
     let cx = clean::Context::new(&opts.pipeline.pipeline).with_nearest(side.nearest);
+    // One file per piece of work: rayon's default pieces of consecutive files left one core
+    // working through a run of them while the other had none left to take.
     inputs
         .par_iter()
+        .with_max_len(1)
         .map(|rel| {
             let r = match side.humanml3d {
                 Some(ctx) => humanml3d::process(&opts.input, rel, ctx, &cx),

@@ -27,6 +27,10 @@ class OwOConfig:
     dist: bool = True  # any-pair rest-position offset regression
     lca: bool = True  # lowest common ancestor by dot-product attention over joints
     con: bool = True  # joint-name InfoNCE against the MiniLM name embeddings
+    # The paper's lambda_geo (Offset and Dist.), lambda_lca and lambda_sem (Con.), eq. in C.2.
+    geo_weight: float = 1.0
+    lca_weight: float = 1.0
+    con_weight: float = 1.0
     name_mask_prob: float = 0.15  # names hidden from node init, so Con. has work to do
     tau: float = 0.07
     pairs: int = 256  # joint pairs per skeleton and step for Dist. and LCA
@@ -400,6 +404,13 @@ NAMES["small-nec-rvq6-balanced-restpose"] = lambda: _ablation(
 NAMES["small-nec-rvq6-owoaug"] = lambda: _ablation(
     "small-nec-rvq6-owoaug", lambda c: setattr(c, "owo_augment", 0.5)
 )
+# OwO's geometric terms end pretraining near 0.02 beside Con.'s 2.5: weights 10 / 1 / 0.1.
+NAMES["small-nec-rvq6-owoweights"] = lambda: _ablation(
+    "small-nec-rvq6-owoweights",
+    lambda c: (setattr(c.owo, "geo_weight", 10.0), setattr(c.owo, "con_weight", 0.1)),
+)
+
+
 def _velocity(cfg: RunConfig) -> RunConfig:
     """The loss with T2M-GPT's velocity term at weight 10 (about a tenth of it at step 500)."""
     cfg.loss.velocity = 10.0

@@ -230,13 +230,13 @@ class PretextHeads(nn.Module):
         return F.normalize(self.con(h), dim=-1)
 
     def losses(self, h, batch) -> dict[str, torch.Tensor]:
-        """Loss per enabled objective; batch has parents, offsets, mask, name_emb, lca."""
+        """Weighted loss per enabled objective; batch has parents, offsets, mask, name_emb, lca."""
         cfg, mask, parents = self.cfg, batch["mask"], batch["parents"]
         out = {}
         if cfg.offset:
             valid = mask & (parents >= 0)
             err = (self.offsets(h, parents) - batch["offsets"]).pow(2).sum(-1)
-            out["offset"] = (err * valid).sum() / valid.sum().clamp(min=1)
+            out["offset"] = cfg.geo_weight * (err * valid).sum() / valid.sum().clamp(min=1)
         # Dist. and LCA on `pairs` random pairs per skeleton (all J^2 pairs cost J^3 for LCA).
         b = h.shape[0]
         n = mask.sum(1, keepdim=True)  # real joints come first
@@ -248,10 +248,12 @@ class PretextHeads(nn.Module):
             rest = rest_positions(parents, batch["offsets"])
             target = rest[rows, j] - rest[rows, i]
             pred = self.dist_out(self.dist_a(hi) + self.dist_b(hj))
-            out["dist"] = (pred - target).pow(2).sum(-1).mean()
+            out["dist"] = cfg.geo_weight * (pred - target).pow(2).sum(-1).mean()
         if cfg.lca:
             logits = self.lca_logits(h, hi, hj).masked_fill(~mask.unsqueeze(1), -1e9)
-            out["lca"] = F.cross_entropy(logits.flatten(0, 1), batch["lca"][rows, i, j].flatten())
+            out["lca"] = cfg.lca_weight * F.cross_entropy(
+                logits.flatten(0, 1), batch["lca"][rows, i, j].flatten()
+            )
         if cfg.con:
             z = self.name_vectors(h)[mask]  # (M, 384)
             names = batch["name_emb"][mask]  # (M, 384), unit vectors
@@ -262,5 +264,5 @@ class PretextHeads(nn.Module):
             ce = -(target * logits.log_softmax(-1)).sum(-1)
             if keep is not None and keep[mask].any():
                 ce = ce[keep[mask]]  # the hidden names: the ones OwO must infer
-            out["con"] = ce.mean()
+            out["con"] = cfg.con_weight * ce.mean()
         return out

@@ -109,3 +109,19 @@ def test_pretext_losses_fall():
     # Switched off, an objective is gone.
     heads.cfg = OwOConfig(dim=32, blocks=2, heads=4, edge_dim=16, lca=False, con=False)
     assert set(heads.losses(h, b)) == {"offset", "dist"}
+
+
+def test_pretext_loss_weights_scale_their_terms():
+    cfg = OwOConfig(dim=32, blocks=2, heads=4, edge_dim=16, name_mask_prob=0.0)
+    owo, heads = OwO(cfg), PretextHeads(cfg)
+    b = small_batch()
+    h, _ = owo(b["name_emb"], b["parents"], b["offsets"], b["mask"])
+    torch.manual_seed(1)
+    plain = heads.losses(h, b)
+    heads.cfg = OwOConfig(
+        dim=32, blocks=2, heads=4, edge_dim=16, geo_weight=10.0, lca_weight=2.0, con_weight=0.1
+    )
+    torch.manual_seed(1)  # the same random joint pairs
+    weighted = heads.losses(h, b)
+    for k, w in {"offset": 10.0, "dist": 10.0, "lca": 2.0, "con": 0.1}.items():
+        torch.testing.assert_close(weighted[k], w * plain[k])

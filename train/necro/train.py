@@ -466,6 +466,8 @@ def parse_overrides(cfg: RunConfig, args) -> RunConfig:
         d["log_every"] = args.log_every
     if args.batch_size is not None:
         d["optim"]["batch_size"] = d["owo_optim"]["batch_size"] = args.batch_size
+    if args.seed is not None:
+        d["seed"] = args.seed
     return RunConfig.from_dict(d)
 
 
@@ -487,6 +489,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--iters", type=int, help="override optim.iters (main stage)")
     ap.add_argument("--owo-iters", type=int, help="override owo_optim.iters")
     ap.add_argument("--batch-size", type=int, help="override both stages' batch size")
+    ap.add_argument("--seed", type=int, help="override seed (initialization and batches)")
     ap.add_argument(
         "--threads",
         type=int,

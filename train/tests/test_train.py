@@ -1,6 +1,7 @@
 """The trainer on the dev shards with a tiny config: losses fall, checkpoints resume, and
 under torchrun (2 CPU processes, gloo) the replicas agree."""
 
+import argparse
 import json
 import os
 import shutil
@@ -23,6 +24,7 @@ from necro.config import (
     QuantizerConfig,
     RunConfig,
     TATConfig,
+    named,
 )
 from necro.text_encoder import EmbeddingCache
 
@@ -207,3 +209,10 @@ def test_the_generator_trains_on_the_codes_of_the_captioned_clips(data_dir, tmp_
     assert meta["tokens"] == {"mask": shipped["codebook_size"], "pad": shipped["codebook_size"] + 1}
     assert set(meta["parity"]) == {"masked.onnx", "residual.onnx"}
     assert max(meta["parity"].values()) < 1e-4
+
+
+def test_command_line_overrides_reach_the_config():
+    args = argparse.Namespace(iters=100, owo_iters=None, log_every=None, batch_size=None, seed=3)
+    cfg = T.parse_overrides(named("small-nec-rvq6"), args)
+    assert (cfg.seed, cfg.optim.iters, cfg.optim.warmup) == (3, 100, 10)
+    assert cfg.owo_optim == named("small-nec-rvq6").owo_optim

@@ -49,6 +49,36 @@ impl Theta {
     }
 }
 
+/// Theta values (`frames * joints * 9`, (t, j, c) order) low-passed over time, in place:
+/// each channel convolved with a Gaussian of `sigma` frames (taps to 2 sigma, the edge
+/// frames repeated). What a tokenizer's `decode_smoothing` asks of its decoded motion.
+pub fn smooth_frames(values: &mut [f32], joints: usize, sigma: f32) {
+    let width = joints * FEATURES_PER_JOINT;
+    let frames = values.len() / width.max(1);
+    let reach = (2.0 * sigma).ceil() as usize;
+    if sigma <= 0.0 || frames < 2 {
+        return;
+    }
+    let taps: Vec<f32> = (0..=2 * reach)
+        .map(|k| (-((k as f32 - reach as f32) / sigma).powi(2) / 2.0).exp())
+        .collect();
+    let total: f32 = taps.iter().sum();
+    let source = values.to_vec();
+    for t in 0..frames {
+        for c in 0..width {
+            values[t * width + c] = taps
+                .iter()
+                .enumerate()
+                .map(|(k, w)| {
+                    let s = (t + k).saturating_sub(reach).min(frames - 1);
+                    w * source[s * width + c]
+                })
+                .sum::<f32>()
+                / total;
+        }
+    }
+}
+
 /// Theta of a motion in which only the root translates.
 pub fn motion_to_theta(motion: &Motion) -> Result<Theta, FeatureError> {
     if let Some(&j) = motion.translating_joints().first() {
@@ -216,6 +246,32 @@ mod tests {
         assert!(
             err.to_string().contains("translation reassignment pass"),
             "{err}"
+        );
+    }
+
+    #[test]
+    fn smoothing_keeps_constants_and_spreads_a_spike() {
+        let (joints, frames) = (2, 9);
+        let width = joints * FEATURES_PER_JOINT;
+        let mut flat = vec![0.25_f32; frames * width];
+        smooth_frames(&mut flat, joints, 1.0);
+        assert!(flat.iter().all(|v| (v - 0.25).abs() < 1e-6));
+        let mut spike = vec![0.0_f32; frames * width];
+        spike[4 * width + 3] = 1.0;
+        let before = spike.clone();
+        smooth_frames(&mut spike, joints, 0.0);
+        assert_eq!(spike, before);
+        smooth_frames(&mut spike, joints, 1.0);
+        let channel: Vec<f32> = (0..frames).map(|t| spike[t * width + 3]).collect();
+        assert!((channel.iter().sum::<f32>() - 1.0).abs() < 1e-6);
+        assert!(channel[4] > channel[3] && channel[3] > channel[2] && channel[2] > 0.0);
+        assert_eq!(channel[3], channel[5]);
+        assert_eq!((channel[1], channel[7]), (0.0, 0.0));
+        assert!(
+            spike
+                .iter()
+                .enumerate()
+                .all(|(i, &v)| i % width == 3 || v == 0.0)
         );
     }
 }

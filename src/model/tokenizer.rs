@@ -14,7 +14,7 @@ use ort::value::TensorRef;
 use serde::Deserialize;
 
 use super::{ModelError, session};
-use crate::features::Theta;
+use crate::features::{Theta, smooth_frames};
 
 /// What `model.json` says (the fields `uvu` uses).
 #[derive(Clone, Debug, Deserialize)]
@@ -35,6 +35,11 @@ pub struct ModelInfo {
     /// The temporal downsampling r (tokenizers).
     #[serde(default)]
     pub downsample: Option<usize>,
+    /// A Gaussian low-pass over time on the decoded Theta, its sigma in frames (none where
+    /// absent): the decoder repeats each code step's features over its `r` frames, and the
+    /// filter takes the shaking that leaves out (`features::smooth_frames`).
+    #[serde(default)]
+    pub decode_smoothing: Option<f32>,
     /// The zero-pad baseline's layout size.
     #[serde(default)]
     pub max_joints: Option<usize>,
@@ -420,7 +425,13 @@ impl Tokenizer {
             )));
         }
         let per = values.len() / b;
-        Ok(values.chunks(per).map(<[f32]>::to_vec).collect())
+        let mut out: Vec<Vec<f32>> = values.chunks(per).map(<[f32]>::to_vec).collect();
+        if let Some(sigma) = self.info.decode_smoothing {
+            for v in &mut out {
+                smooth_frames(v, j, sigma);
+            }
+        }
+        Ok(out)
     }
 }
 

@@ -44,6 +44,7 @@ from .text_encoder import DIM as NAME_DIM
 from .zeropad import ZeroPad
 
 OPSET = 17
+DECODE_SMOOTHING = 1.0  # model.json decode_smoothing: sigma in frames
 SKEL_IN = ["name_embeddings", "parents", "offsets"]
 SKEL_AXES = {
     "name_embeddings": {0: "batch", 1: "joints"},
@@ -381,6 +382,9 @@ def model_json(cfg: RunConfig, files: dict, out: Path, default: bool, extra: dic
         }
         meta["downsample"] = cfg.tat.downsample
         meta["frames_multiple_of"] = cfg.tat.downsample
+        # uvu low-passes the decoded Theta over time (src/features smooth_frames): the
+        # decoder repeats each code step's features over its r frames, and shakes.
+        meta["decode_smoothing"] = DECODE_SMOOTHING
     if cfg.kind == "zeropad":
         meta["max_joints"] = extra["max_joints"]
     if cfg.kind == "evaluator":

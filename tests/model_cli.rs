@@ -925,3 +925,61 @@ fn transfer_stands_bandai_motion_up_on_the_cmu_rig() {
         );
     }
 }
+
+/// The mean length of the joints' second differences over time (how much a motion shakes).
+fn shaking(path: &Path) -> f64 {
+    let m = uvu::ingest::bvh::read_file(path).unwrap().motion;
+    let (_, w) = m.world();
+    let j = m.skeleton.len();
+    let mut sum = 0.0;
+    for i in j..w.len() - j {
+        sum += (w[i + j] - 2.0 * w[i] + w[i - j]).length();
+    }
+    sum / (w.len() - 2 * j) as f64
+}
+
+#[test]
+fn decode_smoothing_low_passes_the_decoded_motion() {
+    let dir = tempfile::tempdir().unwrap();
+    let copy = |name: &str, sigma: Option<f64>| {
+        let at = dir.path().join(name);
+        std::fs::create_dir_all(&at).unwrap();
+        zeropad_copy(&at, |m| match sigma {
+            Some(v) => m["decode_smoothing"] = v.into(),
+            None => _ = m.as_object_mut().unwrap().remove("decode_smoothing"),
+        })
+    };
+    let (raw, smooth, bad) = (
+        copy("raw", None),
+        copy("smooth", Some(2.0)),
+        copy("bad", Some(-1.0)),
+    );
+    let (codes, walk) = (dir.path().join("codes.json"), sample(WALK));
+    uvu(&["tokenize", &walk, "-o", s(&codes), "--model", s(&raw)]);
+    let (a, b) = (dir.path().join("raw.bvh"), dir.path().join("smooth.bvh"));
+    let decode = |model: &Path, out: &Path| {
+        let args = [
+            "decode",
+            s(&codes),
+            "--skeleton",
+            &walk,
+            "-o",
+            s(out),
+            "--model",
+            s(model),
+        ];
+        args.map(str::to_string)
+    };
+    fn strs(args: &[String; 8]) -> [&str; 8] {
+        args.each_ref().map(String::as_str)
+    }
+    uvu(&strs(&decode(&raw, &a)));
+    uvu(&strs(&decode(&smooth, &b)));
+    let (before, after) = (shaking(&a), shaking(&b));
+    assert!(after < 0.8 * before, "{after} against {before}");
+    let err = uvu_fails(&strs(&decode(&bad, &dir.path().join("bad.bvh"))));
+    assert!(
+        err.contains("decode_smoothing is -1") && err.contains("model.json"),
+        "{err}"
+    );
+}

@@ -35,9 +35,9 @@ pub struct ModelInfo {
     /// The temporal downsampling r (tokenizers).
     #[serde(default)]
     pub downsample: Option<usize>,
-    /// A Gaussian low-pass over time on the decoded Theta, its sigma in frames (none where
-    /// absent): the decoder repeats each code step's features over its `r` frames, and the
-    /// filter takes the shaking that leaves out (`features::smooth_frames`).
+    /// A Gaussian low-pass over time on the decoded Theta, its sigma in frames, 0 to 16
+    /// (none where absent): the decoder repeats each code step's features over its `r`
+    /// frames, which shakes, and the filter takes that out (`features::smooth_frames`).
     #[serde(default)]
     pub decode_smoothing: Option<f32>,
     /// The zero-pad baseline's layout size.
@@ -96,6 +96,13 @@ impl ModelInfo {
             ))
         })?;
         let mut info: ModelInfo = serde_json::from_str(&text).map_err(|e| err(e.to_string()))?;
+        if let Some(sigma) = info.decode_smoothing
+            && !(0.0..=16.0).contains(&sigma)
+        {
+            return Err(err(format!(
+                "decode_smoothing is {sigma}: a Gaussian's sigma in frames, 0 to 16"
+            )));
+        }
         info.dir = dir.to_path_buf();
         if info.name.is_empty() {
             info.name = dir

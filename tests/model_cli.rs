@@ -926,16 +926,12 @@ fn transfer_stands_bandai_motion_up_on_the_cmu_rig() {
     }
 }
 
-/// The mean length of the joints' second differences over time (how much a motion shakes).
+/// How much a motion shakes: its acceleration error against a skeleton standing still.
 fn shaking(path: &Path) -> f64 {
     let m = uvu::ingest::bvh::read_file(path).unwrap().motion;
-    let (_, w) = m.world();
-    let j = m.skeleton.len();
-    let mut sum = 0.0;
-    for i in j..w.len() - j {
-        sum += (w[i + j] - 2.0 * w[i] + w[i - j]).length();
-    }
-    sum / (w.len() - 2 * j) as f64
+    let (_, world) = m.world();
+    let still = vec![glam::DVec3::ZERO; world.len()];
+    uvu::metrics::motion::accel_error(&still, &world, m.skeleton.len())
 }
 
 #[test]

@@ -125,20 +125,14 @@ fn raw_offset(j: usize) -> DVec3 {
 
 /// scipy's `gaussian_filter1d(x, sigma, mode="nearest")` (truncate 4) along time.
 fn gaussian_smooth(x: &[DVec3], sigma: f64) -> Vec<DVec3> {
-    let radius = (4.0 * sigma + 0.5) as i64;
-    let weights: Vec<f64> = (-radius..=radius)
-        .map(|k| (-0.5 / (sigma * sigma) * (k * k) as f64).exp())
-        .collect();
-    let total: f64 = weights.iter().sum();
-    let last = x.len() as i64 - 1;
-    (0..x.len() as i64)
+    let radius = (4.0 * sigma + 0.5) as usize;
+    let taps = super::gaussian_taps(sigma, radius);
+    let last = x.len().saturating_sub(1);
+    (0..x.len())
         .map(|t| {
-            weights
-                .iter()
-                .zip(-radius..=radius)
-                .fold(DVec3::ZERO, |acc, (w, k)| {
-                    acc + x[(t + k).clamp(0, last) as usize] * (w / total)
-                })
+            taps.iter().enumerate().fold(DVec3::ZERO, |acc, (k, w)| {
+                acc + x[(t + k).saturating_sub(radius).min(last)] * *w
+            })
         })
         .collect()
 }

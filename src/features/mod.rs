@@ -49,32 +49,36 @@ impl Theta {
     }
 }
 
+/// A Gaussian's weights over `-radius..=radius` frames, summing to 1.
+#[must_use]
+pub fn gaussian_taps(sigma: f64, radius: usize) -> Vec<f64> {
+    let r = radius as f64;
+    let taps: Vec<f64> = (0..=2 * radius)
+        .map(|k| (-0.5 * ((k as f64 - r) / sigma).powi(2)).exp())
+        .collect();
+    let total: f64 = taps.iter().sum();
+    taps.iter().map(|w| w / total).collect()
+}
+
 /// Theta values (`frames * joints * 9`, (t, j, c) order) low-passed over time, in place:
 /// each channel convolved with a Gaussian of `sigma` frames (taps to 2 sigma, the edge
 /// frames repeated). What a tokenizer's `decode_smoothing` asks of its decoded motion.
 pub fn smooth_frames(values: &mut [f32], joints: usize, sigma: f32) {
     let width = joints * FEATURES_PER_JOINT;
     let frames = values.len() / width.max(1);
-    let reach = (2.0 * sigma).ceil() as usize;
     if sigma <= 0.0 || frames < 2 {
         return;
     }
-    let taps: Vec<f32> = (0..=2 * reach)
-        .map(|k| (-((k as f32 - reach as f32) / sigma).powi(2) / 2.0).exp())
-        .collect();
-    let total: f32 = taps.iter().sum();
+    let reach = (2.0 * sigma).ceil() as usize;
+    let taps = gaussian_taps(sigma.into(), reach);
     let source = values.to_vec();
     for t in 0..frames {
         for c in 0..width {
-            values[t * width + c] = taps
-                .iter()
-                .enumerate()
-                .map(|(k, w)| {
-                    let s = (t + k).saturating_sub(reach).min(frames - 1);
-                    w * source[s * width + c]
-                })
-                .sum::<f32>()
-                / total;
+            let at = |k: usize| (t + k).saturating_sub(reach).min(frames - 1) * width + c;
+            let sum: f64 = (taps.iter().enumerate())
+                .map(|(k, w)| w * f64::from(source[at(k)]))
+                .sum();
+            values[t * width + c] = sum as f32;
         }
     }
 }
